@@ -1,0 +1,11 @@
+# The synthetic twin of the Trip data set, generated on first use and cached by its parameters.
+name: synthetic
+root: null              # null: <cache_dir>/twin-v<version>-seed<seed>-<H>x<W>-<frames>
+cache_dir: ${oc.env:TRIP_EXP_DATA,data/cache}   # relative to the project root
+seed: ${seed}
+height: ${profile.twin.height}
+width: ${profile.twin.width}
+frames: ${profile.twin.frames}             # per floor: ground, 2nd, 4th, 7th
+depth_unit_m: 0.001     # the twin writes millimetres
+hha_folder: HHA_2       # HHA with the paper's floor limit
+on_bad_frame: error     # or skip: leave bad frames out, listed in one warning

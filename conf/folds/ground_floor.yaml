@@ -1,0 +1,4 @@
+# Table II: train on the 2nd, 4th and 7th floors, test on the ground floor; one fold.
+name: ground_floor
+test: [groundfloor]     # each entry matches one sequence name (case-insensitive substring)
+val_fraction: 0.1

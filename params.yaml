@@ -1,0 +1,3 @@
+# Parameters DVC tracks. `profile` picks conf/profile/<profile>.yaml (smoke, cpu, paper).
+profile: cpu
+seed: 0

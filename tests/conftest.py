@@ -1,0 +1,89 @@
+"""Shared test helpers: a tiny data set in the real on-disk layout, written by the tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import scipy.io
+
+H, W = 12, 16
+SEQS = (
+    "2016-08-12-10-09-26_groundfloorCarPark",
+    "2016-08-12-10-24-02_2ndFloorCarPark",
+    "2016-08-12-10-36-59_4thFloorApartments",
+)
+
+
+def object_struct(masks: list[np.ndarray]) -> np.ndarray:
+    """A MATLAB struct array like the labelling tool's: the masks in the third field, under
+    names the reader must not rely on."""
+    objs = np.zeros((1, len(masks)), dtype=[("label", "O"), ("poly", "O"), ("segm", "O")])
+    for i, m in enumerate(masks):
+        objs[0, i] = ("trip", np.zeros((4, 2)), m.astype(np.uint8))
+    return objs
+
+
+def write_frame(
+    seq: Path,
+    idx: str,
+    stamp: str,
+    *,
+    masks=None,
+    size=(H, W),
+    hha=False,
+    struct=True,
+    depth_mm=None,
+) -> dict[str, Path]:
+    h, w = size
+    rng = np.random.default_rng(abs(hash((seq.name, idx))) % 2**32)
+    for sub in ("colour", "depth", "labels"):
+        (seq / sub).mkdir(parents=True, exist_ok=True)
+    if masks is None:
+        a = np.zeros((h, w), bool)
+        a[2:5, 3:7] = True
+        b = np.zeros((h, w), bool)
+        b[8:10, 10:14] = True
+        masks = [a, b]
+    labels = np.zeros((h, w), np.uint8)
+    for m in masks:
+        labels[m] = 1
+    paths = {
+        "colour": seq / "colour" / f"colourimg_{idx}_{stamp}.png",
+        "depth": seq / "depth" / f"depthimg_{idx}_{stamp}.png",
+        "label": seq / "labels" / f"colourimg_{idx}_{stamp}_objects.mat",
+    }
+    cv2.imwrite(str(paths["colour"]), rng.integers(0, 255, (h, w, 3), dtype=np.uint8))
+    if depth_mm is None:
+        depth_mm = rng.integers(500, 4500, (h, w)).astype(np.uint16)
+        depth_mm[0, :4] = 0
+    cv2.imwrite(str(paths["depth"]), depth_mm)
+    content = {"binary_labels": labels}
+    if struct:
+        content["objects"] = object_struct(masks)
+    scipy.io.savemat(paths["label"], content)
+    if hha:
+        (seq / "HHA").mkdir(exist_ok=True)
+        paths["hha"] = seq / "HHA" / f"HHAimg_{idx}_{stamp}.png"
+        cv2.imwrite(str(paths["hha"]), rng.integers(0, 255, (h, w, 3), dtype=np.uint8))
+    return paths
+
+
+def make_dataset(root: Path, frames=(3, 2, 2), hha=False) -> dict[str, list[dict]]:
+    """Sequences with ``frames`` frames each, two labelled objects per frame."""
+    written = {}
+    for s, n in zip(SEQS, frames, strict=False):
+        written[s] = [
+            write_frame(root / s, f"{100 + 15 * i:04d}-{i + 1}", f"14709605{i:02d}", hha=hha)
+            for i in range(n)
+        ]
+    return written
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    root = tmp_path / "K2"
+    files = make_dataset(root)
+    return root, files

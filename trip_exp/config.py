@@ -1,0 +1,59 @@
+"""Config checks a Hydra composition cannot make: which groups and combinations exist."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = PROJECT_ROOT / "conf"
+CHECKED_GROUPS = ("fusion", "modality", "data", "folds", "profile")
+
+
+class ConfigError(ValueError):
+    """A bad override or combination; the message names the key and what exists."""
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def approaches() -> str:
+    """The valid fusion/modality pairs, as the user would type them."""
+    fusions = "|".join(f for f in options("fusion") if f != "none")
+    seconds = "|".join(m for m in options("modality") if m != "rgb")
+    return (
+        f"fusion=none modality={'|'.join(options('modality'))}; fusion={fusions} modality={seconds}"
+    )
+
+
+def check_approach(fusion: str, modality: str) -> None:
+    if fusion != "none" and modality == "rgb":
+        raise ConfigError(
+            f"fusion={fusion} modality=rgb does not exist: a fusion's first stream is colour, "
+            f"so its modality is the second stream; approaches: {approaches()}"
+        )
+
+
+_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[a-z_]+)=(?P<value>[^()]*)$")
+
+
+def check_overrides(args: list[str]) -> None:
+    """Catch a misspelt group option (``fusion=erly``) and an impossible fusion/modality pair
+    among plain comma-list overrides before Hydra composes anything."""
+    chosen: dict[str, list[str]] = {}
+    for arg in args:
+        m = _OVERRIDE.match(arg)
+        if not m or m["group"] not in CHECKED_GROUPS:
+            continue
+        values = [v.strip() for v in m["value"].split(",") if v.strip()]
+        known = options(m["group"])
+        for v in values:
+            if v not in known:
+                raise ConfigError(f"unknown {m['group']} {v!r}; choose from: {', '.join(known)}")
+        chosen[m["group"]] = values
+    if "fusion" in chosen or "modality" in chosen:
+        for fusion in chosen.get("fusion", [None]):
+            for modality in chosen.get("modality", [None]):
+                if fusion is not None and modality is not None:
+                    check_approach(fusion, modality)

@@ -1,0 +1,47 @@
+"""Data: the real layout's reader, the synthetic twin, and the fold splits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, MissingMandatoryValue
+
+from ..config import PROJECT_ROOT
+from .folds import Fold, make_folds
+from .layout import DataError, Frame, FrameFiles, Sequence, discover, iter_frames, read_frame
+
+__all__ = [
+    "DataError",
+    "Fold",
+    "Frame",
+    "FrameFiles",
+    "Sequence",
+    "data_root",
+    "discover",
+    "iter_frames",
+    "make_folds",
+    "read_frame",
+]
+
+
+def data_root(data: DictConfig) -> Path:
+    """The data set folder a config names; for the twin, generated on first use."""
+    try:
+        root = data.root
+    except MissingMandatoryValue:
+        raise DataError(
+            f"data.root is not set: pass data.root=/path/to/the/{data.name} folder"
+        ) from None
+    if root is not None:
+        return Path(root).expanduser()
+    if data.name != "synthetic":
+        raise DataError(f"data.root is not set for data={data.name}")
+    from .synthetic import TwinSpec, cached_twin
+
+    try:
+        spec = TwinSpec(int(data.seed), int(data.height), int(data.width), tuple(data.frames))
+    except ValueError as err:
+        raise DataError(f"data: {err}") from None
+    cache = Path(data.cache_dir)
+    cache = cache if cache.is_absolute() else PROJECT_ROOT / cache
+    return cached_twin(spec, cache)

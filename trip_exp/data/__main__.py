@@ -1,0 +1,168 @@
+"""Data set tools: ``inspect`` a data set in the real layout, ``synth`` the synthetic twin.
+
+python -m trip_exp.data inspect ROOT [--json]
+python -m trip_exp.data synth --out DIR [--seed N] [--height H] [--width W]
+                              [--frames 30,32,40,16] [--preview] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from ..config import CONF_DIR, options
+from .layout import DataError, discover, iter_frames
+from .synthetic import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
+
+
+def sequence_stats(root: Path, depth_unit_m: float, on_bad_frame: str) -> list[dict]:
+    """Per sequence: frames, labelled objects, trip-pixel and missing-depth fractions, size."""
+    sequences = discover(root)
+    total = sum(len(s.frames) for s in sequences)
+    stats = {
+        s.name: {
+            "name": s.name,
+            "frames": 0,
+            "objects": 0,
+            "trip_pixels": 0,
+            "missing": 0,
+            "pixels": 0,
+            "height": None,
+            "width": None,
+        }
+        for s in sequences
+    }
+    frames = iter_frames(sequences, depth_unit_m, on_bad_frame=on_bad_frame)
+    for frame in tqdm(
+        frames, total=total, desc="reading", unit="frame", file=sys.stderr, disable=None
+    ):
+        st = stats[frame.files.sequence]
+        st["frames"] += 1
+        st["objects"] += len(frame.objects)
+        st["trip_pixels"] += int(frame.labels.sum())
+        st["missing"] += int((frame.depth == 0).sum())
+        st["pixels"] += frame.labels.size
+        if st["height"] is None:
+            st["height"], st["width"] = frame.shape
+    out = []
+    for st in stats.values():
+        pixels = max(st.pop("pixels"), 1)
+        st["trip_fraction"] = st.pop("trip_pixels") / pixels
+        st["missing_depth_fraction"] = st.pop("missing") / pixels
+        out.append(
+            {
+                k: st[k]
+                for k in (
+                    "name",
+                    "frames",
+                    "objects",
+                    "trip_fraction",
+                    "missing_depth_fraction",
+                    "height",
+                    "width",
+                )
+            }
+        )
+    return out
+
+
+def _inspect(args) -> None:
+    seqs = sequence_stats(Path(args.root), args.depth_unit, args.on_bad_frame)
+    if args.json:
+        print(json.dumps({"sequences": seqs}, indent=2))
+        return
+    print(f"{'sequence':<42} {'frames':>6} {'objects':>7} {'trip %':>7} {'no depth %':>10}  size")
+    for s in seqs:
+        print(
+            f"{s['name']:<42} {s['frames']:>6} {s['objects']:>7} {100 * s['trip_fraction']:>7.2f}"
+            f" {100 * s['missing_depth_fraction']:>10.2f}  {s['height']}x{s['width']}"
+        )
+
+
+def _frames(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--frames takes counts like 30,32,40,16, not {text!r}"
+        ) from None
+
+
+def _synth(args) -> None:
+    twin = {"height": 540, "width": 960, "frames": DEFAULT_FRAMES}
+    if args.profile:
+        path = CONF_DIR / "profile" / f"{args.profile}.yaml"
+        if not path.is_file():
+            raise DataError(
+                f"no profile {args.profile!r}; choose from: {', '.join(options('profile'))}"
+            )
+        twin.update(OmegaConf.to_container(OmegaConf.load(path).twin))
+    given = {k: getattr(args, k) for k in twin if getattr(args, k) is not None}
+    twin.update(given)
+    try:
+        spec = TwinSpec(args.seed, twin["height"], twin["width"], tuple(twin["frames"]))
+    except ValueError as err:
+        raise DataError(str(err)) from None
+    start = time.perf_counter()
+    try:
+        out = generate(
+            spec,
+            Path(args.out),
+            preview=args.preview,
+            jobs=args.jobs,
+            force=args.force,
+        )
+    except FileExistsError as err:
+        raise DataError(str(err)) from None
+    took = time.perf_counter() - start
+    print(f"wrote {sum(spec.frames)} frames at {spec.height}x{spec.width} to {out} in {took:.1f} s")
+    if args.preview:
+        print(f"contact sheets in {out / 'preview'}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m trip_exp.data",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("inspect", help="summarise a data set in the real layout")
+    p.add_argument("root")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument(
+        "--depth-unit",
+        type=float,
+        default=DEPTH_UNIT_M,
+        help="metres per depth PNG unit (default %(default)s)",
+    )
+    p.add_argument("--on-bad-frame", choices=["error", "skip"], default="error")
+    p.set_defaults(run=_inspect)
+    p = sub.add_parser("synth", help="write the synthetic twin in the real layout")
+    p.add_argument("--out", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--height", type=int, help="default 540, or the profile's")
+    p.add_argument("--width", type=int, help="default 960, or the profile's")
+    p.add_argument("--frames", type=_frames, help="frames per floor (default 30,32,40,16)")
+    p.add_argument("--profile", help="take height, width and frames from conf/profile/NAME.yaml")
+    p.add_argument("--preview", action="store_true", help="write a contact sheet per floor")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.add_argument("--force", action="store_true", help="replace an existing --out")
+    p.set_defaults(run=_synth)
+    args = parser.parse_args(argv)
+    try:
+        args.run(args)
+    except DataError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
