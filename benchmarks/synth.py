@@ -26,8 +26,10 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--quick", action="store_true", help="small profiles only")
     args = parser.parse_args()
-    cases = [("smoke profile (60x96, 20 frames)", ["--profile", "smoke"]),
-             ("cpu profile (270x480, 118 frames)", ["--profile", "cpu"])]
+    cases = [
+        ("smoke profile (60x96, 20 frames)", ["--profile", "smoke"]),
+        ("cpu profile (270x480, 118 frames)", ["--profile", "cpu"]),
+    ]
     if not args.quick:
         cases.append(("default (540x960, 118 frames)", []))
     with tempfile.TemporaryDirectory() as tmp:

@@ -232,21 +232,29 @@ def cable(x, z, yaw, base, mat, rng, length=3.0, radius=0.008, kind="cable") -> 
 
 def ladder(x, z, yaw, base, mat, pose="lying", length=2.4, width=0.42) -> SceneObject:
     """An aluminium-style ladder ``lying`` flat, ``leaning`` at 75 degrees, or an A-frame
-    stepladder (``standing``)."""
+    stepladder (``standing``) whose two flights are ``length`` long."""
     if pose == "standing":
-        halves = [(-0.33, +1), (0.33, -1)]  # two flights leaning on each other
-        half_len = length / 2
+        spread = 0.3  # each flight's tilt from the vertical, radians
         parts = []
-        for tilt, sign in halves:
-            R = rot_y(yaw) @ rot_x(tilt)
+        for sign in (1, -1):
+            R = rot_y(yaw) @ rot_x(-sign * spread)
             foot = np.array([x, base, z]) + rot_y(yaw) @ np.array(
-                [0, 0, sign * np.sin(0.33) * half_len]
+                [0, 0, sign * np.sin(spread) * length]
             )
-            parts += _ladder_parts(foot, R, half_len, width)
-        return SceneObject("ladder", mat, parts)
-    tilt = {"lying": np.pi / 2 - 0.02, "leaning": np.radians(15)}[pose]
-    R = rot_y(yaw) @ rot_x(tilt)
-    return SceneObject("ladder", mat, _ladder_parts(np.array([x, base, z]), R, length, width))
+            parts += _ladder_parts(foot, R, length, width)
+    else:
+        tilt = {"lying": np.pi / 2, "leaning": np.radians(15)}[pose]
+        R = rot_y(yaw) @ rot_x(tilt)
+        parts = _ladder_parts(np.array([x, base, z]), R, length, width)
+    return SceneObject("ladder", mat, _rest_on(parts, base))
+
+
+def _rest_on(parts: list[Part], base: float) -> list[Part]:
+    """Shift the parts up or down so the lowest of them touches the height ``base``."""
+    lift = base - min(p.corners()[:, 1].min() for p in parts)
+    for p in parts:
+        p.centre = p.centre + np.array([0.0, lift, 0.0])
+    return parts
 
 
 def _ladder_parts(foot, R, length, width) -> list[Part]:
@@ -818,6 +826,11 @@ def shade(scene: Scene, cam: Camera, r: Render, rng) -> np.ndarray:
     return np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)
 
 
+def depth_noise_sigma(z):
+    """Axial depth noise (m) growing with the square of distance (Nguyen et al. 2012's model)."""
+    return 0.0012 + 0.0019 * (z - 0.4) ** 2
+
+
 def sense_depth(scene: Scene, r: Render, rng) -> np.ndarray:
     """What a Kinect 2 returns for the true depth: metres, 0 = no reading."""
     H, W = r.depth.shape
@@ -826,7 +839,9 @@ def sense_depth(scene: Scene, r: Render, rng) -> np.ndarray:
     z = cv2.resize(true, (w, h), interpolation=cv2.INTER_AREA)
     refl_of = np.array([m.reflectivity for m in scene.materials], np.float32)
     refl = cv2.resize(refl_of[r.material], (w, h), interpolation=cv2.INTER_AREA)
-    edge = cv2.dilate(z, np.ones((3, 3))) - cv2.erode(z, np.ones((3, 3))) > 0.05 * z * max(1.0, 384 / w)
+    edge = cv2.dilate(z, np.ones((3, 3))) - cv2.erode(z, np.ones((3, 3))) > 0.05 * z * max(
+        1.0, 384 / w
+    )
     blobs = cv2.GaussianBlur(
         rng.standard_normal((h, w)).astype(np.float32), (0, 0), max(0.6, 2.5 * w / 384)
     )
@@ -836,8 +851,7 @@ def sense_depth(scene: Scene, r: Render, rng) -> np.ndarray:
         | (blobs > 2.2 * blobs.std())
         | (rng.random((h, w)) < 0.003)
     )
-    sigma = 0.0012 + 0.0019 * (z - 0.4) ** 2
-    z = z + rng.standard_normal((h, w)).astype(np.float32) * sigma
+    z = z + rng.standard_normal((h, w)).astype(np.float32) * depth_noise_sigma(z)
     lo, hi = KINECT_RANGE_M
     z = np.where(drop | (z < lo) | (z > hi), 0.0, z).astype(np.float32)
     return cv2.resize(z, (W, H), interpolation=cv2.INTER_NEAREST)

@@ -1,0 +1,125 @@
+"""The Hydra app: every config composes, impossible choices stop with one line."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, check_approach, options
+
+
+def run_app(*overrides, env=None):
+    return subprocess.run(
+        [sys.executable, "-m", "trip_exp", *overrides],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **(env or {})},
+    )
+
+
+def test_help_lists_the_groups():
+    proc = run_app("--help")
+    assert proc.returncode == 0
+    for line in [
+        "data: synthetic, trip_dataset",
+        "folds: by_floor, ground_floor",
+        "fusion: early, late_overlay, late_prop, mid, none",
+        "modality: d, hha, rgb",
+        "profile: cpu, paper, smoke",
+    ]:
+        assert line in proc.stdout
+
+
+VALID = [
+    (f, m) for f in options("fusion") for m in options("modality") if f == "none" or m != "rgb"
+]
+
+
+def test_eleven_approaches():
+    assert len(VALID) == 11
+
+
+@pytest.mark.parametrize(("fusion", "modality"), VALID)
+def test_every_approach_composes_with_every_group(fusion, modality):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        for data, folds, profile in itertools.product(
+            options("data"), options("folds"), options("profile")
+        ):
+            cfg = compose(
+                "config",
+                [
+                    f"fusion={fusion}",
+                    f"modality={modality}",
+                    f"data={data}",
+                    f"folds={folds}",
+                    f"profile={profile}",
+                ],
+            )
+            check_approach(cfg.fusion.name, cfg.modality.name)
+            assert cfg.fusion.name == fusion and cfg.modality.name == modality
+            assert cfg.profile.name == profile and cfg.folds.name == folds
+            if data == "synthetic":
+                assert list(cfg.data.frames) == list(cfg.profile.twin.frames)
+
+
+@pytest.mark.parametrize("fusion", [f for f in options("fusion") if f != "none"])
+def test_fusion_with_rgb_is_refused(fusion):
+    with pytest.raises(ConfigError, match="fusion=none modality=d|hha|rgb"):
+        check_approach(fusion, "rgb")
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["fusion=early", "modality=rgb"], "error: fusion=early modality=rgb does not exist"),
+        (["modality=rgb"], "error: fusion=late_prop modality=rgb does not exist"),
+        (
+            ["fusion=erly"],
+            "error: unknown fusion 'erly'; choose from: early, late_overlay, late_prop, mid, none",
+        ),
+        (["-m", "fusion=none,early", "modality=rgb,d"], "error: fusion=early modality=rgb"),
+        (["profile=laptop"], "error: unknown profile 'laptop'; choose from: cpu, paper, smoke"),
+        (["data=trip_dataset"], "error: data.root is not set"),
+    ],
+)
+def test_impossible_choices_stop_with_one_line(args, expected):
+    proc = run_app(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(expected), proc.stderr
+
+
+def test_real_layout_run_names_the_missing_root(tmp_path):
+    proc = run_app("data=trip_dataset", f"data.root={tmp_path / 'K2'}")
+    assert proc.returncode == 2
+    assert (
+        proc.stderr.strip()
+        == f"error: data set root {tmp_path / 'K2'} does not exist or is not a folder"
+    )
+
+
+def test_default_run_prepares_twin_and_folds(tmp_path):
+    proc = run_app("profile=smoke", env={"TRIP_EXP_DATA": str(tmp_path)})
+    assert proc.returncode == 0, proc.stderr
+    assert "fusion=late_prop modality=hha" in proc.stdout
+    for floor in [
+        "groundfloorCarPark",
+        "2ndFloorCarPark",
+        "4thFloorApartments",
+        "7thFloorApartments",
+    ]:
+        assert floor in proc.stdout
+    (twin,) = tmp_path.glob("twin-*")
+    assert (twin / "twin.json").is_file()
+    assert not list(tmp_path.glob("*.partial-*"))
+    made = (twin / "twin.json").stat().st_mtime_ns
+    again = run_app("profile=smoke", "folds=ground_floor", env={"TRIP_EXP_DATA": str(tmp_path)})
+    assert again.returncode == 0 and "groundfloorCarPark" in again.stdout
+    assert (twin / "twin.json").stat().st_mtime_ns == made  # cached, not regenerated
+    assert list(tmp_path.glob("twin-*")) == [twin]
