@@ -7,5 +7,5 @@ height: ${profile.twin.height}
 width: ${profile.twin.width}
 frames: ${profile.twin.frames}             # per floor: ground, 2nd, 4th, 7th
 depth_unit_m: 0.001     # the twin writes millimetres
-hha_folder: HHA_2       # HHA with the paper's floor limit
+hha_folder: HHA_2       # HHA with the paper's floor limit (both written with the twin)
 on_bad_frame: error     # or skip: leave bad frames out, listed in one warning

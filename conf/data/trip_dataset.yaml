@@ -5,3 +5,7 @@ root: ???               # the folder holding the four floor sequences
 depth_unit_m: 0.001     # not published; Kinect 2 recorders usually write millimetres
 hha_folder: HHA_2       # HHA with the paper's floor limit
 on_bad_frame: error     # or skip: leave bad frames out, listed in one warning
+# For `python -m trip_exp.data hha`: the Kinect 2 colour camera is not published; these are
+# Kinect-2-like intrinsics at 540 x 960 (0-based pixel centres).
+camera: {fx: 530.0, fy: 530.0, cx: 479.75, cy: 269.75}
+floor_limit_m: 1.9      # HHA_2: the floor at most this far below the camera (the paper)

@@ -13,10 +13,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from ..config import CONF_DIR, options
+from .hha import HHAError, write_hha
 from .layout import DataError, discover, iter_frames
 from .synthetic import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
 
@@ -126,6 +128,29 @@ def _synth(args) -> None:
         print(f"contact sheets in {out / 'preview'}")
 
 
+def _camera(text: str) -> np.ndarray:
+    try:
+        fx, fy, cx, cy = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--camera takes fx,fy,cx,cy, not {text!r}") from None
+    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+
+
+def _hha(args) -> None:
+    root = Path(args.root)
+    K = args.camera
+    twin = root / "twin.json"
+    if K is None and twin.is_file():  # the twin knows its camera
+        K = np.array(json.loads(twin.read_text())["K"])
+    start = time.perf_counter()
+    n = write_hha(root, K, args.floor_limit, args.depth_unit, args.jobs)
+    folders = "HHA/ and HHA_2/" if args.floor_limit else "HHA/"
+    print(
+        f"encoded {n} frame(s) into {folders} in {time.perf_counter() - start:.1f} s "
+        f"(frames already up to date were skipped)"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m trip_exp.data",
@@ -155,10 +180,32 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
     p.set_defaults(run=_synth)
+    p = sub.add_parser("hha", help="write HHA/ (and HHA_2/ with --floor-limit) from depth")
+    p.add_argument("root")
+    p.add_argument(
+        "--floor-limit",
+        type=float,
+        default=None,
+        help="metres below the camera the floor may be at most (the paper: 1.9)",
+    )
+    p.add_argument(
+        "--camera",
+        type=_camera,
+        default=None,
+        help="fx,fy,cx,cy (0-based pixels); default: the twin's, else Kinect 2's",
+    )
+    p.add_argument(
+        "--depth-unit",
+        type=float,
+        default=DEPTH_UNIT_M,
+        help="metres per depth PNG unit (default %(default)s)",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.set_defaults(run=_hha)
     args = parser.parse_args(argv)
     try:
         args.run(args)
-    except DataError as err:
+    except (DataError, HHAError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
     return 0

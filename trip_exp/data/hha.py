@@ -15,8 +15,15 @@ height, which saturates to 0.
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 NORMAL_RADIUS = 3  # 7 x 7 window: the normals of the angle channel
 GRAVITY_RADIUS = 10  # 21 x 21 window: the normals gravity is estimated from
@@ -36,9 +43,14 @@ def encode(depth_m, K, raw_depth_m=None, floor_limit_m=None) -> np.ndarray:
 
     ``depth_m``: filled depth in metres (no zeros); ``raw_depth_m``: the sensor's depth, whose
     zeros mark the pixels the normals leave out; ``K``: 3 x 3 camera matrix for 0-based
-    pixel centres (OpenCV's convention; the toolbox's 1-based one is ``K`` with
+    pixel centres (OpenCV's convention; the toolbox's 1-based matrix is this one with
     ``cx + 1, cy + 1``); ``floor_limit_m``: see the module's doc.
     """
+    return encode_variants(depth_m, K, raw_depth_m, (floor_limit_m,))[0]
+
+
+def encode_variants(depth_m, K, raw_depth_m=None, floor_limits=(None,)) -> list[np.ndarray]:
+    """:func:`encode` for several floor limits at the cost of one: only the height differs."""
     z_cm = _check_depth(depth_m, "depth_m") * 100.0
     K = _check_K(K)
     if raw_depth_m is None:
@@ -54,16 +66,19 @@ def encode(depth_m, K, raw_depth_m=None, floor_limit_m=None) -> np.ndarray:
     terms = plane_fit_terms(pc, missing)
     normals = surface_normals(terms, pc, NORMAL_RADIUS)
     gravity = gravity_direction(surface_normals(terms, pc, GRAVITY_RADIUS))
-    height = height_above_floor(pc, gravity, floor_limit_m)
     with np.errstate(invalid="ignore"):
         cos = np.clip(np.tensordot(gravity, normals, 1), -1.0, 1.0)
     cos[np.isnan(cos)] = -1.0  # the toolbox's max(-1, NaN) = -1: undefined normals give 180
-    angle = np.degrees(np.arccos(cos))
+    angle = np.degrees(np.arccos(cos)) + ANGLE_OFFSET
     disparity = 31000.0 / np.maximum(pc[2], MIN_DEPTH_CM)
-    hha = np.empty(z_cm.shape + (3,), np.uint8)
-    for k, channel in enumerate((disparity, height, angle + ANGLE_OFFSET)):
-        hha[..., k] = np.clip(np.round(channel), 0, 255)  # MATLAB's uint8(): round, saturate
-    return hha
+    out = []
+    for limit in floor_limits:
+        height = height_above_floor(pc, gravity, limit)
+        hha = np.empty(z_cm.shape + (3,), np.uint8)
+        for k, channel in enumerate((disparity, height, angle)):
+            hha[..., k] = np.clip(np.round(channel), 0, 255)  # MATLAB's uint8(): round, saturate
+        out.append(hha)
+    return out
 
 
 def _check_depth(depth, name) -> np.ndarray:
@@ -136,6 +151,9 @@ def surface_normals(terms: np.ndarray, pc: np.ndarray, radius: int) -> np.ndarra
         n *= np.sign(det) / np.sqrt(np.einsum("i...,i...->...", n, n))
     n *= np.where(n[2] < 0, -1.0, 1.0)
     n *= np.where(np.einsum("i...,i...->...", n, pc) < 0, -1.0, 1.0)
+    # Running box sums leave round-off where a window holds no valid pixel at all; the
+    # toolbox's direct sums give exact zeros there, hence no normal. The count is exact.
+    n[:, a33 < 0.5] = np.nan
     return n
 
 
@@ -200,3 +218,88 @@ def fill_depth(raw_m: np.ndarray) -> np.ndarray:
 
     idx = scipy.ndimage.distance_transform_edt(missing, return_distances=False, return_indices=True)
     return raw[tuple(idx)]
+
+
+# --- HHA folders for a data set in the real layout ---------------------------------------------
+
+HHA_VERSION = 1
+
+
+def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1) -> int:
+    """Write ``HHA/`` (and, with a floor limit, ``HHA_2/``) for every sequence under ``root``,
+    skipping frames already up to date; returns how many frames were encoded. ``K`` None:
+    Kinect-2-like intrinsics at each frame's size."""
+    todo = stale_frames(Path(root), floor_limit_m, depth_unit_m)
+    tasks = [
+        (depth, outs, None if K is None else np.asarray(K).tolist(), depth_unit_m)
+        for depth, outs in todo
+    ]
+    bar = dict(total=len(tasks), desc="HHA", unit="frame", file=sys.stderr, disable=None)
+    if jobs > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            for _ in tqdm(pool.imap_unordered(encode_frame, tasks), **bar):
+                pass
+    else:
+        for task in tqdm(tasks, **bar):
+            encode_frame(task)
+    return len(tasks)
+
+
+def stale_frames(root: Path, floor_limit_m, depth_unit_m):
+    """(depth file, [(HHA file, floor limit), ...]) for every frame whose HHA is missing or
+    older than its depth. A folder's ``hha.json`` records how it was made; when that changes
+    the folder is made again."""
+    from .layout import discover
+
+    folders = [("HHA", None)] + ([("HHA_2", float(floor_limit_m))] if floor_limit_m else [])
+    todo = []
+    for seq in discover(root):
+        for name, limit in folders:
+            _reset_if_changed(
+                seq.path / name,
+                {"version": HHA_VERSION, "floor_limit_m": limit, "depth_unit_m": depth_unit_m},
+            )
+        for f in seq.frames:
+            if f.depth is None:
+                continue
+            stamp = f.colour.stem.split("_", 2)[2]
+            outs = [
+                (str(seq.path / name / f"HHAimg_{f.index}_{stamp}.png"), limit)
+                for name, limit in folders
+            ]
+            outs = [
+                (o, lim)
+                for o, lim in outs
+                if not os.path.exists(o) or os.path.getmtime(o) < f.depth.stat().st_mtime
+            ]
+            if outs:
+                todo.append((str(f.depth), outs))
+    return todo
+
+
+def _reset_if_changed(folder: Path, params: dict) -> None:
+    stamp = folder / "hha.json"
+    if folder.is_dir() and (not stamp.is_file() or json.loads(stamp.read_text()) != params):
+        shutil.rmtree(folder)
+    folder.mkdir(exist_ok=True)
+    stamp.write_text(json.dumps(params) + "\n")
+
+
+def encode_frame(task) -> None:
+    """Encode one frame and write its HHA images atomically (BGR on disk, so R = disparity)."""
+    from .layout import DataError, read_depth
+    from .synthetic import kinect2_matrix
+
+    depth_file, outs, K, depth_unit_m = task
+    raw = read_depth(Path(depth_file), depth_unit_m)
+    K = kinect2_matrix(*raw.shape) if K is None else np.array(K)
+    try:
+        images = encode_variants(fill_depth(raw), K, raw, [lim for _, lim in outs])
+    except HHAError as err:
+        raise DataError(f"{depth_file}: {err}") from None
+    for (out, _), img in zip(outs, images, strict=True):
+        tmp = f"{out}.tmp.png"
+        cv2.imwrite(tmp, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        os.replace(tmp, out)

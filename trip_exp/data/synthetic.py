@@ -25,7 +25,7 @@ import numpy as np
 import scipy.io
 from tqdm import tqdm
 
-SYNTH_VERSION = 1
+SYNTH_VERSION = 2  # 2: HHA/ and HHA_2/ written with the frames
 HAZARD_HEIGHT_M = 0.5
 SEQUENCES = (
     "2016-08-12-10-09-26_groundfloorCarPark",
@@ -38,6 +38,7 @@ DEPTH_UNIT_M = 0.001  # depth PNGs hold millimetres
 KINECT_RANGE_M = (0.5, 4.5)
 DEPTH_SENSOR_SCALE = 0.4  # the depth grid is this fraction of the colour grid per axis
 NEAR_M = 0.05
+PAPER_FLOOR_LIMIT_M = 1.9  # HHA_2: the paper's floor limit below the camera
 _MAT_HEADER = b"MATLAB 5.0 MAT-file, written by trip_exp.data.synthetic".ljust(116)
 
 # Texture kinds; index into the texture functions in _texture().
@@ -991,6 +992,9 @@ def generate(
         "K": kinect2_matrix(spec.height, spec.width).tolist(),
     }
     (tmp / "twin.json").write_text(json.dumps(meta, indent=2) + "\n")
+    from .hha import write_hha
+
+    write_hha(tmp, kinect2_matrix(spec.height, spec.width), PAPER_FLOOR_LIMIT_M, DEPTH_UNIT_M, jobs)
     if preview:
         write_previews(tmp)
     if out.exists():
