@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 from conftest import make_dataset
 
-from trip_exp.data import discover, read_frame
-from trip_exp.data import hha
+from trip_exp.data import discover, hha, read_frame
 from trip_exp.data import synthetic as s
 
 FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "nyu_hha"
