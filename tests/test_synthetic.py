@@ -148,7 +148,9 @@ def test_same_seed_same_bytes_different_seed_different(tmp_path):
     assert synth(tmp_path / "b", "--seed", "7", "--jobs", "2", *args).returncode == 0
     assert synth(tmp_path / "c", "--seed", "8", *args).returncode == 0
     a, b, c = (tree_bytes(tmp_path / x) for x in "abc")
-    assert len(a) == 4 * 3 + 8 * 3 + 1 - 12  # 8 frames x (colour, depth, labels) + twin.json
+    assert (
+        len(a) == 8 * 5 + 4 * 2 + 1
+    )  # 8 frames x (colour, depth, labels, HHA, HHA_2), hha.json, twin.json
     assert a == b
     assert a.keys() == c.keys() and a != c
 
