@@ -119,7 +119,7 @@ def test_kinect_range_and_holes():
     assert valid.min() >= 0.5 and valid.max() <= 4.5
     assert 0 < (depth == 0).mean() < 1
     assert colour.shape == (135, 240, 3) and colour.dtype == np.uint8
-    assert 1.7 < cam.position[1] < 1.9  # a tripod at about 1.8 m
+    assert cam.position[1] == pytest.approx(1.8, abs=0.1)  # a tripod at about 1.8 m
     assert cam.K[0, 0] == pytest.approx(1060 * 240 / 1920)
 
 
