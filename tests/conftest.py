@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import cv2
@@ -38,7 +39,7 @@ def write_frame(
     depth_mm=None,
 ) -> dict[str, Path]:
     h, w = size
-    rng = np.random.default_rng(abs(hash((seq.name, idx))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{seq.name}/{idx}".encode()))
     for sub in ("colour", "depth", "labels"):
         (seq / sub).mkdir(parents=True, exist_ok=True)
     if masks is None:

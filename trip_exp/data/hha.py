@@ -25,6 +25,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from .layout import DataError, discover, read_depth
+
 NORMAL_RADIUS = 3  # 7 x 7 window: the normals of the angle channel
 GRAVITY_RADIUS = 10  # 21 x 21 window: the normals gravity is estimated from
 GRAVITY_SCHEDULE = ((45.0, 5), (15.0, 5))  # (threshold in degrees, iterations)
@@ -225,14 +227,61 @@ def fill_depth(raw_m: np.ndarray) -> np.ndarray:
 HHA_VERSION = 1
 
 
+def kinect2_matrix(height: int, width: int) -> np.ndarray:
+    """Kinect-2-like colour intrinsics (1920 x 1080, f = 1060 px) scaled to ``width`` x
+    ``height``, 0-based pixel centres."""
+    sx, sy = width / 1920.0, height / 1080.0
+    return np.array(
+        [[1060.0 * sx, 0.0, 959.5 * sx], [0.0, 1060.0 * sy, 539.5 * sy], [0.0, 0.0, 1.0]]
+    )
+
+
+def hha_folders(floor_limit_m) -> list[tuple[str, float | None]]:
+    """``HHA`` (the toolbox's floor) and, given a floor limit, ``HHA_2`` with it."""
+    return [("HHA", None)] + ([("HHA_2", float(floor_limit_m))] if floor_limit_m else [])
+
+
+def hha_file(seq_dir: Path, folder: str, index: str, stamp: str) -> Path:
+    return Path(seq_dir) / folder / f"HHAimg_{index}_{stamp}.png"
+
+
+def prepare_folders(seq_dir: Path, floor_limit_m, depth_unit_m, K) -> None:
+    """Make a sequence's HHA folders. Each records in ``hha.json`` how it was made (floor
+    limit, depth unit, camera); a folder made another way is emptied, never mixed."""
+    camera = None if K is None else np.asarray(K, float).tolist()
+    for name, limit in hha_folders(floor_limit_m):
+        params = {
+            "version": HHA_VERSION,
+            "floor_limit_m": limit,
+            "depth_unit_m": depth_unit_m,
+            "K": camera,
+        }
+        folder, record = Path(seq_dir) / name, Path(seq_dir) / name / "hha.json"
+        if record.is_file() and json.loads(record.read_text()) == params:
+            continue
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir()
+        record.write_text(json.dumps(params) + "\n")
+
+
+def write_images(raw_m: np.ndarray, K, outs) -> None:
+    """Encode raw depth (holes filled by :func:`fill_depth`) for each ``(file, floor limit)``
+    of ``outs`` and write the files atomically, BGR on disk so that R = disparity."""
+    images = encode_variants(fill_depth(raw_m), K, raw_m, [limit for _, limit in outs])
+    for (out, _), img in zip(outs, images, strict=True):
+        tmp = f"{out}.tmp.png"
+        cv2.imwrite(tmp, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        os.replace(tmp, out)
+
+
 def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1) -> int:
     """Write ``HHA/`` (and, with a floor limit, ``HHA_2/``) for every sequence under ``root``,
     skipping frames already up to date; returns how many frames were encoded. ``K`` None:
     Kinect-2-like intrinsics at each frame's size."""
-    todo = stale_frames(Path(root), floor_limit_m, depth_unit_m)
+    K = None if K is None else np.asarray(K, float).tolist()
     tasks = [
-        (depth, outs, None if K is None else np.asarray(K).tolist(), depth_unit_m)
-        for depth, outs in todo
+        (depth, outs, K, depth_unit_m)
+        for depth, outs in stale_frames(Path(root), floor_limit_m, depth_unit_m, K)
     ]
     bar = dict(total=len(tasks), desc="HHA", unit="frame", file=sys.stderr, disable=None)
     if jobs > 1 and len(tasks) > 1:
@@ -247,59 +296,35 @@ def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1) -> i
     return len(tasks)
 
 
-def stale_frames(root: Path, floor_limit_m, depth_unit_m):
+def stale_frames(root: Path, floor_limit_m, depth_unit_m, K=None):
     """(depth file, [(HHA file, floor limit), ...]) for every frame whose HHA is missing or
-    older than its depth. A folder's ``hha.json`` records how it was made; when that changes
-    the folder is made again."""
-    from .layout import discover
-
-    folders = [("HHA", None)] + ([("HHA_2", float(floor_limit_m))] if floor_limit_m else [])
+    older than its depth."""
     todo = []
     for seq in discover(root):
-        for name, limit in folders:
-            _reset_if_changed(
-                seq.path / name,
-                {"version": HHA_VERSION, "floor_limit_m": limit, "depth_unit_m": depth_unit_m},
-            )
+        prepare_folders(seq.path, floor_limit_m, depth_unit_m, K)
         for f in seq.frames:
             if f.depth is None:
                 continue
             stamp = f.colour.stem.split("_", 2)[2]
+            made = f.depth.stat().st_mtime
             outs = [
-                (str(seq.path / name / f"HHAimg_{f.index}_{stamp}.png"), limit)
-                for name, limit in folders
+                (str(hha_file(seq.path, name, f.index, stamp)), limit)
+                for name, limit in hha_folders(floor_limit_m)
             ]
             outs = [
-                (o, lim)
-                for o, lim in outs
-                if not os.path.exists(o) or os.path.getmtime(o) < f.depth.stat().st_mtime
+                (o, lim) for o, lim in outs if not os.path.exists(o) or os.path.getmtime(o) < made
             ]
             if outs:
                 todo.append((str(f.depth), outs))
     return todo
 
 
-def _reset_if_changed(folder: Path, params: dict) -> None:
-    stamp = folder / "hha.json"
-    if folder.is_dir() and (not stamp.is_file() or json.loads(stamp.read_text()) != params):
-        shutil.rmtree(folder)
-    folder.mkdir(exist_ok=True)
-    stamp.write_text(json.dumps(params) + "\n")
-
-
 def encode_frame(task) -> None:
-    """Encode one frame and write its HHA images atomically (BGR on disk, so R = disparity)."""
-    from .layout import DataError, read_depth
-    from .synthetic import kinect2_matrix
-
+    """Encode one frame's depth file into its HHA files."""
     depth_file, outs, K, depth_unit_m = task
     raw = read_depth(Path(depth_file), depth_unit_m)
     K = kinect2_matrix(*raw.shape) if K is None else np.array(K)
     try:
-        images = encode_variants(fill_depth(raw), K, raw, [lim for _, lim in outs])
+        write_images(raw, K, outs)
     except HHAError as err:
         raise DataError(f"{depth_file}: {err}") from None
-    for (out, _), img in zip(outs, images, strict=True):
-        tmp = f"{out}.tmp.png"
-        cv2.imwrite(tmp, cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        os.replace(tmp, out)

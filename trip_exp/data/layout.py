@@ -146,8 +146,11 @@ def read_colour(path: Path) -> np.ndarray:
 
 def read_depth(path: Path, depth_unit_m: float) -> np.ndarray:
     """Depth in metres as float32; 0 stays 0 (no reading)."""
-    raw = _read_png(path, 1, (np.uint16, np.uint8))
-    return raw.astype(np.float32) * np.float32(depth_unit_m)
+    return depth_from_units(_read_png(path, 1, (np.uint16, np.uint8)), depth_unit_m)
+
+
+def depth_from_units(units: np.ndarray, depth_unit_m: float) -> np.ndarray:
+    return units.astype(np.float32) * np.float32(depth_unit_m)
 
 
 def read_hha(path: Path) -> np.ndarray:

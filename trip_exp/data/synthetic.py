@@ -25,6 +25,9 @@ import numpy as np
 import scipy.io
 from tqdm import tqdm
 
+from .hha import hha_file, hha_folders, kinect2_matrix, prepare_folders, write_images
+from .layout import depth_from_units
+
 SYNTH_VERSION = 2  # 2: HHA/ and HHA_2/ written with the frames
 HAZARD_HEIGHT_M = 0.5
 SEQUENCES = (
@@ -107,7 +110,6 @@ class Scene:
     lights: list[Light]
     ambient: float
     floor_lines: tuple[float, tuple[float, float, float]] | None = None  # spacing, paint
-    rng_seed: int = 0
     noise_tiles: np.ndarray = field(default=None, repr=False)
 
     def add_material(self, material: Material) -> int:
@@ -122,15 +124,6 @@ class Camera:
     K: np.ndarray
     height: int
     width: int
-
-
-def kinect2_matrix(height: int, width: int) -> np.ndarray:
-    """Kinect-2-like colour intrinsics (1920 x 1080, f = 1060 px) scaled to ``width`` x
-    ``height``."""
-    sx, sy = width / 1920.0, height / 1080.0
-    return np.array(
-        [[1060.0 * sx, 0.0, 959.5 * sx], [0.0, 1060.0 * sy, 539.5 * sy], [0.0, 0.0, 1.0]]
-    )
 
 
 def look(position, yaw: float, pitch: float, roll: float, K, height: int, width: int) -> Camera:
@@ -920,7 +913,7 @@ def frame_names(floor: int, index: int) -> tuple[str, str]:
     return f"{frame_no:04d}-{index % 9 + 1}", f"{stamp}"
 
 
-def write_frame(seq_dir: Path, idx: str, stamp: str, colour, depth, labels, masks, kinds) -> None:
+def write_frame(seq_dir: Path, idx: str, stamp: str, colour, depth, labels, masks, kinds):
     cv2.imwrite(
         str(seq_dir / "colour" / f"colourimg_{idx}_{stamp}.png"),
         cv2.cvtColor(colour, cv2.COLOR_RGB2BGR),
@@ -930,6 +923,7 @@ def write_frame(seq_dir: Path, idx: str, stamp: str, colour, depth, labels, mask
     write_label_mat(
         seq_dir / "labels" / f"colourimg_{idx}_{stamp}_objects.mat", labels, masks, kinds
     )
+    return depth_units
 
 
 def write_label_mat(path: Path, labels, masks, kinds) -> None:
@@ -971,6 +965,7 @@ def generate(
     for name in SEQUENCES:
         for sub in ("colour", "depth", "labels"):
             (tmp / name / sub).mkdir(parents=True)
+        prepare_folders(tmp / name, PAPER_FLOOR_LIMIT_M, DEPTH_UNIT_M, twin_camera(spec))
     tasks = [(spec, f, i, str(tmp)) for f, n in enumerate(spec.frames) for i in range(n)]
     if jobs > 1:
         import multiprocessing as mp
@@ -989,12 +984,9 @@ def generate(
         "width": spec.width,
         "frames": list(spec.frames),
         "depth_unit_m": DEPTH_UNIT_M,
-        "K": kinect2_matrix(spec.height, spec.width).tolist(),
+        "K": twin_camera(spec).tolist(),
     }
     (tmp / "twin.json").write_text(json.dumps(meta, indent=2) + "\n")
-    from .hha import write_hha
-
-    write_hha(tmp, kinect2_matrix(spec.height, spec.width), PAPER_FLOOR_LIMIT_M, DEPTH_UNIT_M, jobs)
     if preview:
         write_previews(tmp)
     if out.exists():
@@ -1044,7 +1036,18 @@ def _frame_task(task) -> None:
     scene = _SCENE_CACHE[key]
     colour, depth, labels, masks, kinds, _ = render_frame(spec, floor, index, scene)
     idx, stamp = frame_names(floor, index)
-    write_frame(Path(tmp) / SEQUENCES[floor], idx, stamp, colour, depth, labels, masks, kinds)
+    seq_dir = Path(tmp) / SEQUENCES[floor]
+    units = write_frame(seq_dir, idx, stamp, colour, depth, labels, masks, kinds)
+    # HHA from the depth as it was written, so it equals the HHA of the depth PNG read back.
+    outs = [
+        (str(hha_file(seq_dir, name, idx, stamp)), limit)
+        for name, limit in hha_folders(PAPER_FLOOR_LIMIT_M)
+    ]
+    write_images(depth_from_units(units, DEPTH_UNIT_M), twin_camera(spec), outs)
+
+
+def twin_camera(spec: TwinSpec) -> np.ndarray:
+    return kinect2_matrix(spec.height, spec.width)
 
 
 def write_previews(root: Path, rows: int = 6) -> list[Path]:
