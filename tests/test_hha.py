@@ -169,6 +169,11 @@ def test_hha_command_writes_both_folders_and_skips_up_to_date_frames(tmp_path):
     assert "encoded 1 frame(s)" in run_hha(tmp_path, "--floor-limit", "1.9").stdout
     # a changed floor limit makes HHA_2 again, not a mix of old and new
     assert "encoded 4 frame(s)" in run_hha(tmp_path, "--floor-limit", "2.1").stdout
+    # so does another camera matrix
+    assert (
+        "encoded 4 frame(s)"
+        in run_hha(tmp_path, "--floor-limit", "2.1", "--camera", "20,20,7.5,5.5").stdout
+    )
 
 
 def test_hha_command_names_a_bad_depth_file(tmp_path):
