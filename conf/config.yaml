@@ -1,8 +1,9 @@
 # trip_exp: one approach of the paper (fusion x modality) over its cross-validation folds.
-# Groups: fusion, modality, data, folds, profile. `python -m trip_exp --help` lists them.
+# Groups: fusion, modality, model, data, folds, profile. `python -m trip_exp --help` lists them.
 defaults:
   - fusion: late_prop
   - modality: hha
+  - model: fcn32s_vgg16
   - data: synthetic
   - folds: by_floor
   - profile: cpu

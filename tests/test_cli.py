@@ -31,6 +31,7 @@ def test_help_lists_the_groups():
         "folds: by_floor, ground_floor",
         "fusion: early, late_overlay, late_prop, mid, none",
         "modality: d, hha, rgb",
+        "model: fcn32s_vgg16, tripnet",
         "profile: cpu, paper, smoke",
     ]:
         assert line in proc.stdout

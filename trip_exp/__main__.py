@@ -18,7 +18,7 @@ from .data.layout import drop_frames
 
 def prepare(cfg: DictConfig):
     """Check the approach, read and check every frame, split into folds."""
-    check_approach(cfg.fusion.name, cfg.modality.name)
+    check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
     root = data_root(cfg.data)
     sequences = discover(root)
     good = {

@@ -7,7 +7,7 @@ from pathlib import Path
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = PROJECT_ROOT / "conf"
-CHECKED_GROUPS = ("fusion", "modality", "data", "folds", "profile")
+CHECKED_GROUPS = ("fusion", "modality", "model", "data", "folds", "profile")
 
 
 class ConfigError(ValueError):
@@ -27,7 +27,12 @@ def approaches() -> str:
     )
 
 
-def check_approach(fusion: str, modality: str) -> None:
+def check_approach(fusion: str, modality: str, model: str = "fcn32s_vgg16") -> None:
+    if model == "tripnet" and (fusion, modality) != ("none", "rgb"):
+        raise ConfigError(
+            f"model=tripnet classifies colour regions only: it takes fusion=none modality=rgb, "
+            f"not fusion={fusion} modality={modality}"
+        )
     if fusion != "none" and modality == "rgb":
         raise ConfigError(
             f"fusion={fusion} modality=rgb does not exist: a fusion's first stream is colour, "
@@ -52,8 +57,10 @@ def check_overrides(args: list[str]) -> None:
             if v not in known:
                 raise ConfigError(f"unknown {m['group']} {v!r}; choose from: {', '.join(known)}")
         chosen[m["group"]] = values
-    if "fusion" in chosen or "modality" in chosen:
-        for fusion in chosen.get("fusion", [None]):
-            for modality in chosen.get("modality", [None]):
+    for model in chosen.get("model", ["fcn32s_vgg16"]):
+        # TripNet's config picks fusion=none modality=rgb itself.
+        implied = ["none"] if model == "tripnet" else [None]
+        for fusion in chosen.get("fusion", implied):
+            for modality in chosen.get("modality", ["rgb"] if model == "tripnet" else [None]):
                 if fusion is not None and modality is not None:
-                    check_approach(fusion, modality)
+                    check_approach(fusion, modality, model)

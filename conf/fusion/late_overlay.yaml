@@ -2,3 +2,5 @@
 # colour's elsewhere. Trains nothing of its own.
 name: late_overlay
 streams: 2
+# probabilities: mean of the two softmax outputs; scores: sum of the class scores.
+combine: probabilities

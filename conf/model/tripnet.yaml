@@ -1,0 +1,15 @@
+# @package _global_
+# TripNet (McMahon et al. 2015), Table II's earlier prototype: AlexNet classifying square
+# image regions, region scores painted back into a pixel map. Colour only, no fusion, so
+# choosing it also chooses fusion=none modality=rgb.
+defaults:
+  - override /fusion: none
+  - override /modality: rgb
+model:
+  name: tripnet
+  width: ${profile.width}
+  dropout: 0.5
+  region: 0.25   # region side as a fraction of the image height
+  overlap: 0.5   # between neighbouring regions
+  crop: 227      # regions are resized to crop x crop, as AlexNet's input
+  weights: {}
