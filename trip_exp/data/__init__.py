@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-
-from omegaconf import DictConfig, MissingMandatoryValue
+from typing import TYPE_CHECKING
 
 from ..config import PROJECT_ROOT
 from .folds import Fold, make_folds
 from .layout import DataError, Frame, FrameFiles, Sequence, discover, iter_frames, read_frame
+
+if TYPE_CHECKING:  # omegaconf stays out of light commands such as evaluate
+    from omegaconf import DictConfig
 
 __all__ = [
     "DataError",
@@ -26,6 +28,8 @@ __all__ = [
 
 def data_root(data: DictConfig) -> Path:
     """The data set folder a config names; for the twin, generated on first use."""
+    from omegaconf import MissingMandatoryValue
+
     try:
         root = data.root
     except MissingMandatoryValue:

@@ -174,7 +174,7 @@ def read_labels(path: Path) -> tuple[np.ndarray, np.ndarray]:
     labels = np.asarray(mat["binary_labels"])
     if labels.ndim != 2 or labels.dtype.kind not in "biu":
         raise DataError(f"'binary_labels' in {path} is {labels.dtype} {labels.shape}; need H x W")
-    labels = (labels > 0).astype(np.uint8)
+    labels = np.ascontiguousarray(labels > 0, dtype=np.uint8)  # MATLAB arrays come F-ordered
     masks = [m for m in _masks_in(mat.get("objects"), labels.shape) if m.any()]
     if masks:
         objects = np.stack(masks)

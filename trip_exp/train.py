@@ -1,0 +1,233 @@
+"""Training one net as the paper did (FACTS §2, §5): Caffe-style SGD parameter groups, batch
+size 1, validation every N iterations, the lowest-validation-loss snapshot kept for testing.
+
+Caffe's SGD update v = mu v + lr (g + wd w), w -= v equals torch's SGD with a fixed rate, so
+torch.optim.SGD gives Caffe's numbers. Biases learn at `bias_lr_mult` x the rate with no
+weight decay; the bilinear upsampling is frozen (requires_grad False) and left out.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+from omegaconf import DictConfig
+from torch import nn
+from tqdm.auto import tqdm
+
+from .data.dataset import Sample
+from .models import EarlyFusion, LateProportional, MidFusion, TripNet
+
+ROLES = ("base", "final", "first", "shared")
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on (a NaN or infinite loss); says which iteration and loss."""
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def layer_role(model: nn.Module, name: str) -> str:
+    """Which learning-rate multiplier a parameter takes: the final (score) layers, early
+    fusion's first layer, mid fusion's shared layers, or the base rate."""
+    layer = name.rsplit(".", 1)[0]
+    last = layer.rsplit(".", 1)[-1]
+    if last == "score_fr" or (isinstance(model, TripNet) and layer == "fc8"):
+        return "final"
+    if isinstance(model, EarlyFusion) and layer == "conv1_1":
+        return "first"
+    if isinstance(model, MidFusion) and "." not in layer and layer in MidFusion.shared_layers:
+        return "shared"
+    return "base"
+
+
+def param_groups(model: nn.Module, opt: DictConfig, lr: float, weight_decay: float):
+    mults = {
+        "base": 1.0,
+        "final": float(opt.final_lr_mult),
+        "first": float(opt.first_lr_mult),
+        "shared": float(opt.shared_lr_mult),
+    }
+    groups: dict[tuple[str, bool], dict] = {}
+    for name, p in model.named_parameters():
+        if not p.requires_grad:
+            continue
+        role, is_bias = layer_role(model, name), name.endswith("bias")
+        key = (role, is_bias)
+        if key not in groups:
+            groups[key] = {
+                "params": [],
+                "names": [],
+                "name": f"{role}.{'bias' if is_bias else 'weight'}",
+                "lr": lr * mults[role] * (float(opt.bias_lr_mult) if is_bias else 1.0),
+                "weight_decay": 0.0 if is_bias else weight_decay,
+            }
+        groups[key]["params"].append(p)
+        groups[key]["names"].append(name)
+    return list(groups.values())
+
+
+def make_optimiser(model: nn.Module, opt: DictConfig, pixels: int) -> torch.optim.Optimizer:
+    """SGD (Caffe) or Adam. With `loss: mean`, SGD's rate is multiplied and its weight decay
+    divided by the pixel count, so each step equals the summed-loss step. Adam's steps do
+    not depend on the loss scale, so they are left as they are."""
+    lr, wd = float(opt.lr), float(opt.weight_decay)
+    if opt.loss not in ("sum", "mean"):
+        raise ValueError(f"optimiser.loss must be sum or mean, not {opt.loss!r}")
+    if opt.name == "sgd_caffe":
+        if opt.loss == "mean":
+            lr, wd = lr * pixels, wd / pixels
+        groups = param_groups(model, opt, lr, wd)
+        return torch.optim.SGD(groups, lr=lr, momentum=float(opt.momentum))
+    if opt.name == "adam":
+        groups = param_groups(model, opt, lr, wd)
+        return torch.optim.Adam(groups, lr=lr, betas=tuple(opt.betas))
+    raise ValueError(f"unknown optimiser {opt.name!r}; choose sgd_caffe or adam")
+
+
+def forward(model: nn.Module, sample: Sample, device: torch.device) -> torch.Tensor:
+    inputs = [x.unsqueeze(0).to(device, non_blocking=True) for x in sample.inputs]
+    return model(*inputs)
+
+
+def frame_loss(scores: torch.Tensor, sample: Sample, reduction: str, device) -> torch.Tensor:
+    target = sample.target.unsqueeze(0).to(device, non_blocking=True)
+    return F.cross_entropy(scores.float(), target, reduction=reduction)
+
+
+@dataclass
+class TrainResult:
+    best_iteration: int
+    best_val_loss: float
+    val_history: list[tuple[int, float]] = field(default_factory=list)
+    train_history: list[tuple[int, float]] = field(default_factory=list)
+    seconds: float = 0.0
+    iterations: int = 0
+
+
+def validate(model, samples: Sequence[Sample], reduction: str, device, amp: bool) -> float:
+    """Mean over frames of each frame's loss, in eval mode (no dropout)."""
+    model.eval()
+    total = 0.0
+    with torch.no_grad(), autocast(device, amp):
+        for s in samples:
+            total += float(frame_loss(forward(model, s, device), s, reduction, device))
+    model.train()
+    return total / max(1, len(samples))
+
+
+def autocast(device: torch.device, amp: bool):
+    enabled = amp and device.type == "cuda"
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
+
+
+def _check(loss: float, iteration: int, what: str) -> None:
+    if not math.isfinite(loss):
+        raise TrainingError(
+            f"{what} loss is {loss} at iteration {iteration}: lower optimiser.lr "
+            "(or use optimiser.loss=mean with a rate scaled to match)"
+        )
+
+
+def train(
+    model: nn.Module,
+    train_set: Sequence[Sample],
+    val_set: Sequence[Sample],
+    cfg: DictConfig,
+    seed: int,
+    desc: str = "train",
+    progress: bool = True,
+) -> TrainResult:
+    """Train in place for `train.iterations` steps of one frame each; the model ends holding
+    the snapshot with the lowest validation loss (the last one when there is no val set)."""
+    if isinstance(model, nn.Module) and not any(p.requires_grad for p in model.parameters()):
+        raise ValueError("the model has nothing to train")
+    if not train_set:
+        raise ValueError("no training frames")
+    device = resolve_device(cfg.train.device)
+    model.to(device).train()
+    opt_cfg = cfg.optimiser
+    pixels = int(train_set[0].target.numel())
+    optimiser = make_optimiser(model, opt_cfg, pixels)
+    reduction, amp = opt_cfg.loss, bool(cfg.train.amp)
+    iterations, val_every = int(cfg.train.iterations), int(cfg.train.val_every)
+    order = torch.Generator().manual_seed(seed)
+    result = TrainResult(best_iteration=0, best_val_loss=math.inf, iterations=iterations)
+    best_state = None
+    start = time.perf_counter()
+    queue: list[int] = []
+    bar = tqdm(range(1, iterations + 1), desc=desc, disable=not progress, leave=False)
+    for it in bar:
+        if not queue:  # one pass over the training frames in a fresh random order
+            queue = torch.randperm(len(train_set), generator=order).tolist()
+        sample = train_set[queue.pop()]
+        with autocast(device, amp):
+            loss = frame_loss(forward(model, sample, device), sample, reduction, device)
+        value = float(loss.detach())
+        _check(value, it, "training")
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        result.train_history.append((it, value))
+        if it % val_every == 0 or it == iterations:
+            if val_set:
+                val = validate(model, val_set, reduction, device, amp)
+                _check(val, it, "validation")
+            else:
+                val = value
+            result.val_history.append((it, val))
+            if val < result.best_val_loss:
+                result.best_val_loss, result.best_iteration = val, it
+                best_state = copy.deepcopy(model.state_dict())
+            bar.set_postfix(loss=f"{value:.4g}", val=f"{val:.4g}", best=result.best_iteration)
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    result.seconds = time.perf_counter() - start
+    return result
+
+
+def trip_probability(scores: torch.Tensor) -> torch.Tensor:
+    return torch.softmax(scores.float(), dim=1)[:, 1]
+
+
+def predict(
+    model: nn.Module, samples: Sequence[Sample], cfg: DictConfig, progress: bool = False
+) -> list[np.ndarray]:
+    """Trip probabilities (float32, the frame's own size) for each sample, in eval mode."""
+    device = resolve_device(cfg.train.device)
+    model.to(device).eval()
+    out = []
+    with torch.no_grad(), autocast(device, bool(cfg.train.amp)):
+        for s in tqdm(samples, desc="predict", disable=not progress, leave=False):
+            prob = trip_probability(forward(model, s, device))[0].cpu().numpy()
+            h, w = s.shape
+            if prob.shape != (h, w):
+                prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
+            out.append(np.clip(prob, 0.0, 1.0).astype(np.float32))
+    return out
+
+
+def gates(model: LateProportional, samples: Sequence[Sample], cfg: DictConfig) -> np.ndarray:
+    """Late proportional fusion's colour-stream gate weight per pixel (input size)."""
+    device = resolve_device(cfg.train.device)
+    model.to(device).eval()
+    with torch.no_grad():
+        return np.stack(
+            [
+                model(*[x.unsqueeze(0).to(device) for x in s.inputs], return_gate=True)[1][0, 0]
+                .cpu()
+                .numpy()
+                for s in samples
+            ]
+        )
