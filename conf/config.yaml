@@ -9,16 +9,23 @@ defaults:
   - folds: by_floor
   - optimiser: sgd_caffe
   - profile: cpu   # picks the optimiser too; an explicit optimiser=... wins
+  - tracking: local
 
 seed: 0
+resume: true        # skip an approach already FINISHED with the same config hash
+dry_run: false      # print what would run (approach, hyperparameters) and stop
 
 train:
   iterations: ???   # set by the profile
   val_every: ???
   device: auto      # cuda when there is one, else cpu
   amp: false        # bfloat16 autocast, on CUDA only
+  threads: null     # torch CPU threads per job (1 with hydra/launcher=joblib on 2 cores)
 
 hydra:
+  callbacks:
+    sweep:
+      _target_: trip_exp.callbacks.SweepCallback
   job:
     name: trip_exp
   run:

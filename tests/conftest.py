@@ -83,6 +83,22 @@ def make_dataset(root: Path, frames=(3, 2, 2), hha=False) -> dict[str, list[dict
     return written
 
 
+@pytest.fixture(autouse=True, scope="session")
+def private_mlflow_store(tmp_path_factory):
+    """Runs the tests start (and their subprocesses) log to a store of their own, never the
+    project's mlflow.db."""
+    import os
+
+    uri = f"sqlite:///{tmp_path_factory.mktemp('mlflow')}/mlflow.db"
+    old = os.environ.get("MLFLOW_TRACKING_URI")
+    os.environ["MLFLOW_TRACKING_URI"] = uri
+    yield uri
+    if old is None:
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
+    else:
+        os.environ["MLFLOW_TRACKING_URI"] = old
+
+
 @pytest.fixture
 def dataset(tmp_path):
     root = tmp_path / "K2"

@@ -235,9 +235,13 @@ def test_shape_mismatch_names_the_layers(nets):
     assert "model.width=1" in str(err.value)
 
 
-def test_no_weights_configured_is_msra_said_once(caplog):
+def test_no_weights_configured_is_msra_said_once(caplog, monkeypatch):
+    from trip_exp.models import weights
+
+    monkeypatch.setattr(weights, "_said_msra", [])
     with caplog.at_level("INFO"):
         done = initialise(FCN32s(3, WIDTH), {"rgb": None, "hha": None})
+        initialise(FCN32s(3, WIDTH), {})  # a second fold: not said again
     assert done == ["model.weights: no checkpoint configured, random initialisation (msra)"]
     assert sum("msra" in r.message for r in caplog.records) == 1
 

@@ -1,55 +1,128 @@
 """``python -m trip_exp [overrides]``: one approach of the paper over its folds (Hydra app).
 
-Composes fusion x modality, data, folds and profile; checks the combination; prepares the data
-set (the synthetic twin is generated on first use) and the fold splits.
+Composes fusion x modality, model, optimiser, data, folds, profile and tracking; runs
+`experiment.run` and prints the fold and mean metrics. In a multirun a failing job is
+recorded (FAILED in MLflow, listed at the end of the sweep) and the other jobs go on.
 """
 
 from __future__ import annotations
 
+import json
 import sys
+from pathlib import Path
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from .config import ConfigError, check_approach, check_overrides
-from .data import DataError, data_root, discover, iter_frames, make_folds
-from .data.layout import drop_frames
+from .callbacks import STATUS_FILE
+from .config import ConfigError, check_overrides
+from .data import DataError
+from .metrics import METRICS
+
+USER_ERRORS = (ConfigError, DataError, ValueError)
 
 
-def prepare(cfg: DictConfig):
-    """Check the approach, read and check every frame, split into folds."""
-    check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
-    root = data_root(cfg.data)
-    sequences = discover(root)
-    good = {
-        (f.files.sequence, f.files.index)
-        for f in iter_frames(sequences, cfg.data.depth_unit_m, on_bad_frame=cfg.data.on_bad_frame)
-    }
-    sequences = drop_frames(sequences, good)
-    folds = make_folds(sequences, cfg.folds.test, cfg.folds.val_fraction, cfg.seed)
-    return root, folds
+def check_data(data: DictConfig) -> None:
+    """The cheap data checks, before MLflow or torch are touched."""
+    from omegaconf import MissingMandatoryValue
+
+    try:
+        root = data.root
+    except MissingMandatoryValue:
+        raise DataError(
+            f"data.root is not set: pass data.root=/path/to/the/{data.name} folder"
+        ) from None
+    if root is not None and not Path(root).expanduser().is_dir():
+        raise DataError(f"data set root {root} does not exist or is not a folder")
 
 
-def show_plan(cfg: DictConfig, root, folds) -> None:
-    print(
-        f"approach fusion={cfg.fusion.name} modality={cfg.modality.name}  "
-        f"profile={cfg.profile.name}  folds={cfg.folds.name}  seed={cfg.seed}"
-    )
-    print(f"data {cfg.data.name}: {root}")
-    print(f"{'test floor':<22} {'test':>5} {'train':>6} {'val':>4}")
-    for fold in folds:
-        print(f"{fold.name:<22} {len(fold.test):>5} {len(fold.train):>6} {len(fold.val):>4}")
-    print("Data and folds are ready. Training and scoring are not part of the harness yet.")
+def show_result(cfg: DictConfig, outcome, uri: str) -> None:
+    if outcome.status == "SKIPPED":
+        return
+    names = ["precision", "recall", "f1", "trip_iou", "obj_det"]
+    print(f"\n{'fold (max F1 point)':<24}" + "".join(f"{n:>10}" for n in names))
+    rows = [*outcome.folds, ("mean of folds", outcome.points["max_f1"])]
+    for fold, p in rows:
+        print(f"{fold:<24}" + "".join(f"{100 * p[m]:>9.1f}%" for m in METRICS))
+    print(f"\nrun {outcome.run_id} in experiment trip_exp-{cfg.profile.name}-{cfg.data.name}")
+    if uri.startswith("sqlite:"):
+        print(f"browse: mlflow ui --backend-store-uri {uri}   (then http://127.0.0.1:5000)")
+    else:
+        print(f"browse: {uri}")
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
+    from .config import check_approach
+    from .tracking import Killed, already_finished, tracking_uri
+
+    hc = HydraConfig.get()
+    overrides = list(hc.overrides.task)
+    multirun = hc.mode == RunMode.MULTIRUN
+    status: dict = {"overrides": overrides}
+    out = Path(hc.runtime.output_dir) / STATUS_FILE
     try:
-        root, folds = prepare(cfg)
+        check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+        check_data(cfg.data)
     except (ConfigError, DataError) as err:
         print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
-    show_plan(cfg, root, folds)
+        out.write_text(json.dumps(status | {"status": "FAILED", "error": str(err)}))
+        if not multirun:
+            sys.exit(2)
+        return
+    if cfg.dry_run:
+        o = cfg.optimiser
+        print(
+            f"dry run: {cfg.model.name} fusion={cfg.fusion.name} modality={cfg.modality.name} "
+            f"profile={cfg.profile.name} folds={cfg.folds.name} optimiser={o.name} lr={o.lr} "
+            f"final_lr_mult={o.final_lr_mult} first_lr_mult={o.first_lr_mult} "
+            f"shared_lr_mult={o.shared_lr_mult} shared_dropout={cfg.fusion.get('shared_dropout')}"
+        )
+        return
+    if cfg.train.threads:
+        import torch
+
+        torch.set_num_threads(int(cfg.train.threads))
+    done = already_finished(cfg)
+    if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
+        print(
+            f"{done.info.run_name}: already finished as run {done.info.run_id} "
+            "(resume=false reruns it)"
+        )
+        out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": done.info.run_id}))
+        return
+
+    from .experiment import run
+    from .models import WeightsError
+    from .train import TrainingError
+
+    code = 0
+    try:
+        outcome = run(cfg, overrides)
+        status |= {"status": outcome.status, "run_id": outcome.run_id}
+        show_result(cfg, outcome, tracking_uri(cfg))
+    except Killed:
+        status |= {"status": "KILLED", "error": "SIGTERM"}
+        code = 143
+    except KeyboardInterrupt:
+        status |= {"status": "KILLED", "error": "interrupted"}
+        code = 130
+    except (*USER_ERRORS, WeightsError, TrainingError) as err:
+        status |= {"status": "FAILED", "error": str(err)}
+        print(f"error: {err}", file=sys.stderr)
+        code = 2
+    except Exception as err:  # a bug: logged in full in the run's error.txt
+        status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
+        print(
+            f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
+            file=sys.stderr,
+        )
+        code = 1
+    out.write_text(json.dumps(status))
+    if code and (not multirun or code in (130, 143)):
+        sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,13 @@
-"""One approach over its folds: read the frames once, then per fold train on the training
-floors, keep the lowest-validation-loss snapshot, predict the test floor and score it."""
+"""One approach over its folds, tracked in MLflow: read the frames once, then per fold train on
+the training floors, keep the lowest-validation-loss snapshot, predict the test floor, score
+it and log it as a child of the approach run. Late overlay trains nothing: it combines the
+saved test predictions of the two matching single-modality runs (running them if missing)."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -80,3 +84,250 @@ def run_fold(
         predictions={s.key: p for s, p in zip(test_set, probs, strict=True)},
         training=result,
     )
+
+
+# --- the tracked approach run -------------------------------------------------------------
+
+
+@dataclass
+class ApproachOutcome:
+    status: str  # FINISHED, SKIPPED (already finished), FAILED, KILLED
+    run_id: str | None = None
+    points: dict | None = None
+    folds: list[tuple[str, dict]] = field(default_factory=list)
+    error: str = ""
+
+
+def describe(cfg: DictConfig) -> str:
+    if cfg.model.name == "tripnet":
+        return "tripnet"
+    return f"{cfg.fusion.name}-{cfg.modality.name}"
+
+
+def single_modality(cfg: DictConfig, modality: str) -> DictConfig:
+    """The fusion=none config a late overlay reads from: the same everything else."""
+    from omegaconf import OmegaConf
+
+    from .config import CONF_DIR
+
+    single = OmegaConf.create(OmegaConf.to_container(cfg, resolve=False))
+    single.fusion = OmegaConf.load(CONF_DIR / "fusion" / "none.yaml")
+    single.modality = OmegaConf.load(CONF_DIR / "modality" / f"{modality}.yaml")
+    return single
+
+
+def fold_hash(chash: str, fold: Fold) -> str:
+    import hashlib
+
+    return hashlib.sha256(f"{chash}/{fold.name}".encode()).hexdigest()[:16]
+
+
+def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
+    from . import plots
+
+    points = result.points
+    values = {m: v for m, v in points["max_f1"].items()}
+    values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
+    values |= {
+        "n_test": len(result.fold.test),
+        "n_train": len(result.fold.train),
+        "n_val": len(result.fold.val),
+    }
+    if result.training is not None:
+        t = result.training
+        values |= {
+            "val_loss": t.best_val_loss,
+            "best_iteration": t.best_iteration,
+            "train_seconds": t.seconds,
+        }
+        tracker.log_history(run_id, "val_loss_history", t.val_history)
+        tracker.log_history(run_id, "train_loss", t.train_history)
+    values |= result.extras.get("metrics", {})
+    tracker.log_metrics(run_id, values)
+    c = tracker.client
+    c.log_text(run_id, plots.curves_csv(result.curves), "curves.csv")
+    for name, make in (
+        ("pr_curve.png", plots.precision_recall),
+        ("iou_vs_obj_det.png", plots.iou_vs_detection),
+    ):
+        fig = make({result.fold.name: result.curves}, title=f"test {result.fold.name}")
+        c.log_figure(run_id, fig, name)
+        plots.close(fig)
+    from .tracking import temp_dir
+
+    with temp_dir() as tmp:
+        path = Path(tmp) / "predictions.npz"
+        arrays = {
+            f"{seq}/{samples[(seq, idx)].stem}": p.astype(np.float16)
+            for (seq, idx), p in result.predictions.items()
+        }
+        np.savez_compressed(path, **arrays)
+        tracker.log_file(run_id, path)
+
+
+def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
+    from .tracking import temp_dir
+
+    with temp_dir() as tmp:
+        path = tracker.download(run_id, "predictions.npz", Path(tmp))
+        with np.load(path) as saved:
+            out = []
+            for key in fold.test:
+                name = f"{key[0]}/{samples[key].stem}"
+                if name not in saved:
+                    raise RuntimeError(f"run {run_id} has no saved prediction for {name}")
+                out.append(saved[name].astype(np.float32))
+    return out
+
+
+def overlay_fold(cfg, tracker, fold: Fold, samples: dict, sources: dict[str, str]) -> FoldResult:
+    """Late overlay on one fold from the single-modality fold runs' saved predictions."""
+    from .models import overlay
+
+    test_set = [samples[k] for k in fold.test]
+    colour = load_predictions(tracker, sources["rgb"], samples, fold)
+    second = load_predictions(tracker, sources["second"], samples, fold)
+    probs = [
+        np.asarray(overlay(c, d, s.depth_valid, cfg.fusion.combine), np.float32)
+        for c, d, s in zip(colour, second, test_set, strict=True)
+    ]
+    curves = score(test_set, probs).curves()
+    return FoldResult(
+        fold,
+        curves,
+        operating_points(curves),
+        {s.key: p for s, p in zip(test_set, probs, strict=True)},
+    )
+
+
+@contextmanager
+def file_lock(name: str):
+    """An exclusive lock between processes on this machine (flock on a file)."""
+    import fcntl
+
+    from .config import PROJECT_ROOT
+
+    folder = PROJECT_ROOT / ".locks"
+    folder.mkdir(exist_ok=True)
+    with open(folder / f"{name}.lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def overlay_sources(cfg, tracker, overrides, progress) -> tuple[dict[str, dict], float]:
+    """Fold name -> fold run ids of the two single-modality approaches, and their mean
+    validation loss; runs an approach first when it has no finished run."""
+    from .tracking import config_hash
+
+    found, val_losses = {}, []
+    for role, modality in (("rgb", "rgb"), ("second", cfg.modality.name)):
+        single = single_modality(cfg, modality)
+        chash = config_hash(single)
+        # Parallel overlay jobs need the same colour run: one trains it, the others wait.
+        with file_lock(f"single-{chash}"):
+            parent = tracker.finished_run(chash)
+            if parent is None:
+                print(f"late overlay: running fusion=none modality={modality} first")
+                extra = [*overrides, "fusion=none", f"modality={modality}"]
+                outcome = run(single, extra, progress)
+                if outcome.status not in ("FINISHED", "SKIPPED"):
+                    raise RuntimeError(f"fusion=none modality={modality} ended {outcome.status}")
+                parent = tracker.finished_run(chash)
+        val_losses.append(parent.data.metrics.get("val_loss", np.nan))
+        for child in tracker.children(parent.info.run_id):
+            if child.info.status == "FINISHED":
+                found.setdefault(child.data.tags["fold"], {})[role] = child.info.run_id
+    return found, float(np.mean(val_losses))
+
+
+def show_plan(cfg: DictConfig, root, folds) -> None:
+    print(
+        f"approach fusion={cfg.fusion.name} modality={cfg.modality.name} model={cfg.model.name}"
+        f"  profile={cfg.profile.name}  folds={cfg.folds.name}  seed={cfg.seed}"
+    )
+    print(f"data {cfg.data.name}: {root}")
+    print(f"{'test floor':<22} {'test':>5} {'train':>6} {'val':>4}")
+    for fold in folds:
+        print(f"{fold.name:<22} {len(fold.test):>5} {len(fold.train):>6} {len(fold.val):>4}")
+
+
+def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome:
+    """One approach over its folds, logged as an approach run with one child per fold."""
+    from . import plots
+    from .metrics import average
+    from .tracking import (
+        Tracker,
+        config_hash,
+        experiment_name,
+        git_state,
+        provenance_tags,
+        sigterm_as_killed,
+        tracking_uri,
+    )
+
+    check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+    tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
+    chash = config_hash(cfg)
+    name = describe(cfg)
+    if cfg.resume:
+        done = tracker.finished_run(chash)
+        if done is not None:
+            print(f"{name}: already finished as run {done.info.run_id} (resume=false reruns it)")
+            return ApproachOutcome("SKIPPED", done.info.run_id)
+    root, folds, samples = load(cfg)
+    show_plan(cfg, root, folds)
+    tags = provenance_tags(cfg, root, git := git_state(), chash) | {"level": "approach"}
+    outcome = ApproachOutcome("RUNNING")
+    with sigterm_as_killed(), tracker.run(name, tags) as run_id:
+        outcome.run_id = run_id
+        tracker.log_provenance(run_id, cfg, overrides, {"git": git})
+        sources, overlay_val = {}, None
+        if cfg.fusion.name == "late_overlay":
+            sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress)
+        results = []
+        for k, fold in enumerate(folds, 1):
+            fold_tags = tags | {
+                "level": "fold",
+                "fold": fold.name,
+                "config_hash": fold_hash(chash, fold),
+            }
+            desc = f"{name} fold {k}/{len(folds)} {fold.name}"
+            with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:
+                tracker.log_provenance(fold_run, cfg, overrides, {"git": git})
+                if cfg.fusion.name == "late_overlay":
+                    if set(sources.get(fold.name, {})) != {"rgb", "second"}:
+                        raise RuntimeError(f"no finished single-modality fold run for {fold.name}")
+                    result = overlay_fold(cfg, tracker, fold, samples, sources[fold.name])
+                else:
+                    result = run_fold(cfg, fold, samples, progress=progress, desc=desc)
+                log_fold(tracker, fold_run, result, samples)
+            results.append(result)
+            f1 = result.points["max_f1"]["f1"]
+            print(f"{desc}: max F1 {100 * f1:.1f}%")
+        mean = average([r.curves for r in results])
+        outcome.points = operating_points(mean)
+        values = dict(outcome.points["max_f1"])
+        values |= {
+            f"{m}_at_0.5": v for m, v in outcome.points["at_0.5"].items() if m != "threshold"
+        }
+        if overlay_val is not None:
+            values["val_loss"] = overlay_val
+        else:
+            values["val_loss"] = float(np.mean([r.training.best_val_loss for r in results]))
+        values |= {f"f1.{r.fold.name}": r.points["max_f1"]["f1"] for r in results}
+        tracker.log_metrics(run_id, values)
+        tracker.client.log_text(run_id, plots.curves_csv(mean), "curves.csv")
+        series = {r.fold.name: r.curves for r in results} | {"mean": mean}
+        for fname, make in (
+            ("pr_curve.png", plots.precision_recall),
+            ("iou_vs_obj_det.png", plots.iou_vs_detection),
+        ):
+            fig = make(series, title=name)
+            tracker.client.log_figure(run_id, fig, fname)
+            plots.close(fig)
+        outcome.folds = [(r.fold.name, r.points["max_f1"]) for r in results]
+    outcome.status = "FINISHED"
+    return outcome

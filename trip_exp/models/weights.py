@@ -26,6 +26,7 @@ from .vgg_fcn import CONV_LAYERS, FCN32s
 log = logging.getLogger(__name__)
 TRANSPLANTED = (*CONV_LAYERS, "fc6", "fc7")
 EARLY_INIT = ("paper", "code", "caffe_mean")
+_said_msra: list[bool] = []
 
 
 class WeightsError(ValueError):
@@ -211,7 +212,9 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
         raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: rgb, hha")
     if not files:
         msg = "model.weights: no checkpoint configured, random initialisation (msra)"
-        log.info(msg)
+        if not _said_msra:  # once per process, not once per fold
+            log.info(msg)
+            _said_msra.append(True)
         return [msg]
     loaded = {k: load_checkpoint(p, f"model.weights.{k}") for k, p in files.items()}
     done = []

@@ -1,0 +1,295 @@
+"""The harness end to end on the smoke profile: a multirun's MLflow run tree, resume, sweeps,
+parallel jobs on a fresh store, FAILED and KILLED runs, and an MLflow server."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from types import SimpleNamespace
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from trip_exp.config import PROJECT_ROOT
+
+METRICS = ("precision", "recall", "f1", "trip_iou", "trip_obj_det")
+EXPERIMENT = "trip_exp-smoke-synthetic"
+
+
+def app(*args, env=None, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "trip_exp", *args],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **(env or {})},
+        **kw,
+    )
+
+
+def runs_of(uri, level=None):
+    client = MlflowClient(uri)
+    exp = client.get_experiment_by_name(EXPERIMENT)
+    runs = client.search_runs([exp.experiment_id], max_results=1000) if exp else []
+    return [r for r in runs if level is None or r.data.tags.get("level") == level]
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory):
+    return {"TRIP_EXP_DATA": str(tmp_path_factory.mktemp("cache"))}
+
+
+@pytest.fixture(scope="session")
+def eight(tmp_path_factory, cache):
+    """The issue's multirun, once for the session: 4 fusions x 2 modalities."""
+    tmp = tmp_path_factory.mktemp("eight")
+    uri = f"sqlite:///{tmp}/mlflow.db"
+    args = [
+        "-m",
+        "fusion=early,mid,late_overlay,late_prop",
+        "modality=d,hha",
+        "profile=smoke",
+        f"tracking.uri={uri}",
+        f"hydra.sweep.dir={tmp}/multirun",
+    ]
+    start = time.perf_counter()
+    proc = app(*args, env=cache)
+    return SimpleNamespace(uri=uri, args=args, proc=proc, seconds=time.perf_counter() - start)
+
+
+def test_multirun_builds_the_run_tree(eight):
+    assert eight.proc.returncode == 0, eight.proc.stderr[-3000:]
+    assert "sweep: 8 FINISHED" in eight.proc.stdout
+    client = MlflowClient(eight.uri)
+    approaches = runs_of(eight.uri, "approach")
+    fused = [r for r in approaches if r.data.tags["fusion"] != "none"]
+    assert sorted((r.data.tags["fusion"], r.data.tags["modality"]) for r in fused) == sorted(
+        (f, m) for f in ("early", "mid", "late_overlay", "late_prop") for m in ("d", "hha")
+    )
+    # late overlay ran its single-modality inputs first: colour, depth, HHA
+    singles = sorted(r.data.tags["modality"] for r in approaches if r.data.tags["fusion"] == "none")
+    assert singles == ["d", "hha", "rgb"]
+    for run in approaches:
+        assert run.info.status == "FINISHED"
+        assert set(METRICS) <= set(run.data.metrics) and "val_loss" in run.data.metrics
+        for tag in ("git_commit", "git_dirty", "data_digest", "config_hash", "seed"):
+            assert run.data.tags[tag], tag
+        assert run.data.params["fusion.name"] == run.data.tags["fusion"]
+        arts = {a.path for a in client.list_artifacts(run.info.run_id)}
+        assert {"config.yaml", "overrides.json", "curves.csv", "pr_curve.png"} <= arts
+        assert "iou_vs_obj_det.png" in arts
+        folds = client.search_runs(
+            [run.info.experiment_id], f"tags.`mlflow.parentRunId` = '{run.info.run_id}'"
+        )
+        assert len(folds) == 4 and {f.info.status for f in folds} == {"FINISHED"}
+        for fold in folds:
+            assert set(METRICS) <= set(fold.data.metrics)
+            assert fold.data.tags["git_commit"] == run.data.tags["git_commit"]
+            arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
+            assert {"curves.csv", "pr_curve.png", "iou_vs_obj_det.png", "predictions.npz"} <= arts
+            if run.data.tags["fusion"] != "late_overlay":
+                history = client.get_metric_history(fold.info.run_id, "val_loss_history")
+                assert [m.step for m in history] == [3, 6]
+
+
+def test_repeating_the_multirun_adds_no_runs(eight):
+    before = len(runs_of(eight.uri))
+    proc = app(*eight.args, env={})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "sweep: 8 SKIPPED" in proc.stdout
+    assert len(runs_of(eight.uri)) == before
+
+
+def test_grid_mid_launches_sixteen_jobs():
+    proc = app(
+        "+sweep=grid_mid",
+        "modality=hha",
+        "profile=smoke",
+        "dry_run=true",
+        "hydra.sweep.dir=/tmp/trip_exp_dry",
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("dry run:")]
+    assert len(lines) == 16 and len(set(lines)) == 16
+    assert all("fusion=mid modality=hha" in line for line in lines)
+
+
+@pytest.mark.parametrize(
+    ("sweep", "jobs"), [("table1", 11), ("table2", 3), ("grid_early modality=d", 4)]
+)
+def test_other_sweeps_expand(sweep, jobs):
+    name, *extra = sweep.split()
+    proc = app(
+        f"+sweep={name}",
+        *extra,
+        "profile=smoke",
+        "dry_run=true",
+        "hydra.sweep.dir=/tmp/trip_exp_dry",
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert sum(line.startswith("dry run:") for line in proc.stdout.splitlines()) == jobs
+
+
+def test_two_parallel_jobs_on_a_fresh_store(tmp_path, cache):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = app(
+        "-m",
+        "fusion=none",
+        "modality=rgb,d",
+        "profile=smoke",
+        "train.iterations=2",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "train.threads=1",
+        f"tracking.uri={uri}",
+        f"hydra.sweep.dir={tmp_path}/multirun",
+        env=cache,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "sweep: 2 FINISHED" in proc.stdout
+    assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
+
+
+@pytest.mark.slow
+def test_the_eight_approaches_with_joblib_on_a_fresh_store(tmp_path, cache):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = app(
+        "-m",
+        "fusion=early,mid,late_overlay,late_prop",
+        "modality=d,hha",
+        "profile=smoke",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "train.threads=1",
+        f"tracking.uri={uri}",
+        f"hydra.sweep.dir={tmp_path}/m",
+        env=cache,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "sweep: 8 FINISHED" in proc.stdout
+
+
+def test_a_failing_job_is_failed_and_the_sweep_goes_on(tmp_path, cache):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    missing = tmp_path / "nope.pt"
+    proc = app(
+        "-m",
+        "fusion=none",
+        "modality=rgb",
+        f"model.weights.rgb={missing},null",
+        "profile=smoke",
+        "train.iterations=2",
+        f"tracking.uri={uri}",
+        f"hydra.sweep.dir={tmp_path}/multirun",
+        env=cache,
+    )
+    assert "sweep: 1 FAILED, 1 FINISHED" in proc.stdout, proc.stdout + proc.stderr[-2000:]
+    assert f"model.weights.rgb: no such file {missing}" in proc.stdout  # listed at the end
+    statuses = sorted(r.info.status for r in runs_of(uri, "approach"))
+    assert statuses == ["FAILED", "FINISHED"]
+    failed = next(r for r in runs_of(uri, "approach") if r.info.status == "FAILED")
+    assert "no such file" in failed.data.tags["error"]
+
+
+def test_sigterm_ends_the_runs_killed(tmp_path, cache):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "trip_exp",
+            "fusion=none",
+            "modality=rgb",
+            "profile=smoke",
+            "train.iterations=100000",
+            f"tracking.uri={uri}",
+            f"hydra.run.dir={tmp_path}/run",
+        ],
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **cache},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not runs_of_safe(uri, "fold"):
+            time.sleep(0.5)
+        assert runs_of_safe(uri, "fold"), "the fold run never started"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(60) == 143
+    finally:
+        proc.kill()
+    assert {r.info.status for r in runs_of(uri)} == {"KILLED"}
+
+
+def runs_of_safe(uri, level):
+    try:
+        return runs_of(uri, level)
+    except Exception:  # the store may not exist yet
+        return []
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_tracking_server_receives_a_run(tmp_path, cache):
+    port = free_port()
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mlflow",
+            "server",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--backend-store-uri",
+            f"sqlite:///{tmp_path}/server.db",
+            "--artifacts-destination",
+            str(tmp_path / "artifacts"),
+            "--workers",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 90
+        while time.time() < deadline:
+            try:
+                urllib.request.urlopen(f"{url}/health", timeout=2)
+                break
+            except OSError:
+                time.sleep(0.5)
+        else:
+            pytest.fail("mlflow server did not start")
+        proc = app(
+            "tracking=server",
+            f"tracking.uri={url}",
+            "fusion=none",
+            "modality=rgb",
+            "profile=smoke",
+            "train.iterations=2",
+            f"hydra.run.dir={tmp_path}/run",
+            env=cache,
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        runs = runs_of(url, "approach")
+        assert [r.info.status for r in runs] == ["FINISHED"]
+        arts = {a.path for a in MlflowClient(url).list_artifacts(runs[0].info.run_id)}
+        assert "pr_curve.png" in arts
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(30)

@@ -1,0 +1,31 @@
+"""Hydra callbacks of a multirun: create the MLflow store and experiment once, before any job
+starts (parallel jobs creating a fresh sqlite store corrupt it), and list the jobs that did
+not finish at the end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+STATUS_FILE = "trip_exp_status.json"
+
+
+class SweepCallback(Callback):
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from .tracking import ensure_experiment, experiment_name, tracking_uri
+
+        ensure_experiment(tracking_uri(config), experiment_name(config))
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        statuses = [json.loads(p.read_text()) for p in sorted(sweep_dir.glob(f"*/{STATUS_FILE}"))]
+        bad = [s for s in statuses if s.get("status") not in ("FINISHED", "SKIPPED")]
+        counts = {}
+        for s in statuses:
+            counts[s.get("status")] = counts.get(s.get("status"), 0) + 1
+        print("sweep: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+        for s in bad:
+            print(f"  {s['status']}: {' '.join(s['overrides'])}: {s.get('error', '')}")

@@ -1,0 +1,317 @@
+"""MLflow: the run tree (experiment per profile and data set -> approach run -> fold runs),
+provenance on every run, and honest end states (FAILED on an exception, KILLED on SIGTERM).
+
+All calls go through an explicit `MlflowClient` on an explicit URI: nothing depends on
+MLflow's global state or the working directory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import signal
+import subprocess
+import tempfile
+import time
+import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from .config import PROJECT_ROOT
+
+# Keys that say where or how a run is done, not what it computes: left out of the hash.
+UNHASHED = ("tracking", "resume", "dry_run", "hydra")
+# Ditto inside `train`: the device and autocast choice do not change the experiment.
+UNHASHED_TRAIN = ("device", "threads")
+# Where the twin is cached is not what it is (its parameters are hashed; the run records the
+# data set's content digest).
+UNHASHED_DATA = ("cache_dir",)
+
+
+class Killed(BaseException):
+    """SIGTERM arrived; BaseException so that `except Exception` cannot swallow it."""
+
+
+def _raise_killed(signum, frame):
+    raise Killed(f"signal {signum}")
+
+
+@contextmanager
+def sigterm_as_killed() -> Iterator[None]:
+    previous = signal.signal(signal.SIGTERM, _raise_killed)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def tracking_uri(cfg: DictConfig) -> str:
+    """`tracking.uri`, else $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db."""
+    uri = cfg.tracking.get("uri") or os.environ.get("MLFLOW_TRACKING_URI")
+    return uri if uri else f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+
+
+_CLIENTS: dict = {}
+
+
+def client_for(uri: str):
+    """One client (one database engine) per URI and process."""
+    if uri not in _CLIENTS:
+        import logging
+
+        from mlflow.tracking import MlflowClient
+
+        for name in ("mlflow.store.db.utils", "alembic"):  # table creation chatter
+            logging.getLogger(name).setLevel(logging.WARNING)
+        _CLIENTS[uri] = MlflowClient(tracking_uri=uri)
+    return _CLIENTS[uri]
+
+
+def experiment_name(cfg: DictConfig) -> str:
+    return f"trip_exp-{cfg.profile.name}-{cfg.data.name}"
+
+
+def ensure_experiment(uri: str, name: str) -> str:
+    """Create the store and the experiment if needed; safe when another process races us."""
+    from mlflow.exceptions import MlflowException
+
+    client = client_for(uri)
+    exp = client.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    location = None
+    if uri.startswith("sqlite:///"):
+        store = Path(uri.removeprefix("sqlite:///")).parent
+        location = (store / "mlartifacts" / name).as_uri()
+    try:
+        return client.create_experiment(name, artifact_location=location)
+    except MlflowException:
+        time.sleep(0.5)  # created by a parallel job in the meantime
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            raise
+        return exp.experiment_id
+
+
+# --- provenance ------------------------------------------------------------------------------
+
+
+def hashed_config(cfg: DictConfig) -> dict:
+    data = OmegaConf.to_container(cfg, resolve=True)
+    for key in UNHASHED:
+        data.pop(key, None)
+    for key in UNHASHED_TRAIN:
+        data.get("train", {}).pop(key, None)
+    for key in UNHASHED_DATA:
+        data.get("data", {}).pop(key, None)
+    return data
+
+
+def config_hash(cfg: DictConfig) -> str:
+    text = json.dumps(hashed_config(cfg), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def flat_params(cfg: DictConfig) -> dict[str, str]:
+    out: dict[str, str] = {}
+
+    def walk(node, prefix):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{prefix}{k}.")
+        else:
+            out[prefix[:-1]] = str(node)[:6000]
+
+    data = OmegaConf.to_container(cfg, resolve=True)
+    data.pop("hydra", None)
+    walk(data, "")
+    return out
+
+
+def git_state(root: Path = PROJECT_ROOT) -> dict[str, str]:
+    """Commit, a dirty flag and the diff against HEAD (untracked files listed)."""
+
+    def git(*args):
+        return subprocess.run(
+            ["git", *args], cwd=root, capture_output=True, text=True, check=False
+        ).stdout
+
+    commit = git("rev-parse", "HEAD").strip()
+    if not commit:
+        return {"commit": "unknown", "dirty": "unknown", "diff": ""}
+    status = git("status", "--porcelain", "--untracked-files=normal")
+    diff = git("diff", "HEAD")
+    untracked = [line[3:] for line in status.splitlines() if line.startswith("??")]
+    if untracked:
+        diff += "\n# untracked files:\n" + "\n".join(f"#   {p}" for p in untracked) + "\n"
+    return {"commit": commit, "dirty": str(bool(status.strip())).lower(), "diff": diff}
+
+
+def data_digest(root: Path) -> str:
+    """sha256 over every file's relative path and bytes; cached beside the data by a
+    fingerprint of names, sizes and modification times."""
+    root = Path(root)
+    files = sorted(p for p in root.rglob("*") if p.is_file() and p.name != ".trip_exp_digest")
+    stats = [(str(p.relative_to(root)), p.stat().st_size, p.stat().st_mtime_ns) for p in files]
+    fingerprint = hashlib.sha256(json.dumps(stats).encode()).hexdigest()
+    cache = root / ".trip_exp_digest"
+    try:
+        cached = json.loads(cache.read_text())
+        if cached["fingerprint"] == fingerprint:
+            return cached["digest"]
+    except (OSError, ValueError, KeyError):
+        pass
+    h = hashlib.sha256()
+    for p in files:
+        h.update(str(p.relative_to(root)).encode() + b"\0")
+        with open(p, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    digest = h.hexdigest()
+    try:
+        cache.write_text(json.dumps({"fingerprint": fingerprint, "digest": digest}))
+    except OSError:  # a read-only data set still gets its digest
+        pass
+    return digest
+
+
+def library_versions() -> dict[str, str]:
+    import cv2
+    import hydra
+    import mlflow
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "hydra": hydra.__version__,
+        "mlflow": mlflow.__version__,
+        "opencv": cv2.__version__,
+    }
+
+
+# --- runs ------------------------------------------------------------------------------------
+
+
+class Tracker:
+    """One client on one experiment; creates runs and logs to them."""
+
+    def __init__(self, uri: str, experiment: str):
+        self.uri = uri
+        self.experiment_id = ensure_experiment(uri, experiment)
+        self.client = client_for(uri)
+
+    def finished_run(self, chash: str, parent: str | None = None):
+        """The newest FINISHED run with this config hash (under `parent` when given)."""
+        filt = f"tags.config_hash = '{chash}' and attributes.status = 'FINISHED'"
+        filt += f" and tags.`mlflow.parentRunId` = '{parent}'" if parent else ""
+        runs = self.client.search_runs(
+            [self.experiment_id], filt, max_results=1, order_by=["attributes.start_time DESC"]
+        )
+        found = [r for r in runs if parent or "mlflow.parentRunId" not in r.data.tags]
+        return found[0] if found else None
+
+    def children(self, run_id: str):
+        return self.client.search_runs(
+            [self.experiment_id], f"tags.`mlflow.parentRunId` = '{run_id}'", max_results=1000
+        )
+
+    @contextmanager
+    def run(self, name: str, tags: dict, parent: str | None = None) -> Iterator[str]:
+        """A run that ends FINISHED, FAILED (exception, logged as `error.txt` and the `error`
+        tag) or KILLED (SIGTERM or Ctrl-C); the exception is re-raised."""
+        tags = {k: str(v) for k, v in tags.items()}
+        if parent:
+            tags["mlflow.parentRunId"] = parent
+        run = self.client.create_run(self.experiment_id, tags=tags, run_name=name)
+        run_id = run.info.run_id
+        try:
+            yield run_id
+        except (Killed, KeyboardInterrupt) as err:
+            self._end(run_id, "KILLED", f"{type(err).__name__}: {err}")
+            raise
+        except BaseException as err:
+            self._end(run_id, "FAILED", f"{type(err).__name__}: {err}", traceback.format_exc())
+            raise
+        else:
+            self.client.set_terminated(run_id, "FINISHED")
+
+    def _end(self, run_id: str, status: str, message: str, trace: str = "") -> None:
+        try:
+            self.client.set_tag(run_id, "error", message[:5000])
+            if trace:
+                self.client.log_text(run_id, trace, "error.txt")
+        finally:
+            self.client.set_terminated(run_id, status)
+
+    def log_provenance(self, run_id: str, cfg: DictConfig, overrides, provenance: dict) -> None:
+        from mlflow.entities import Param
+
+        c = self.client
+        params = [Param(k, v) for k, v in flat_params(cfg).items()]
+        for i in range(0, len(params), 100):
+            c.log_batch(run_id, params=params[i : i + 100])
+        c.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        c.log_dict(run_id, {"overrides": list(overrides)}, "overrides.json")
+        if provenance["git"]["diff"]:
+            c.log_text(run_id, provenance["git"]["diff"], "git.diff")
+
+    def log_metrics(self, run_id: str, values: dict[str, float], step: int = 0) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        metrics = [Metric(k, float(v), now, step) for k, v in values.items()]
+        self.client.log_batch(run_id, metrics=metrics)
+
+    def log_history(self, run_id: str, key: str, history: list[tuple[int, float]]) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        metrics = [Metric(key, float(v), now, int(step)) for step, v in history]
+        for i in range(0, len(metrics), 1000):
+            self.client.log_batch(run_id, metrics=metrics[i : i + 1000])
+
+    def log_file(self, run_id: str, path: Path, artifact_path: str | None = None) -> None:
+        self.client.log_artifact(run_id, str(path), artifact_path)
+
+    def download(self, run_id: str, path: str, dst: Path) -> Path:
+        return Path(self.client.download_artifacts(run_id, path, str(dst)))
+
+
+def already_finished(cfg: DictConfig):
+    """The FINISHED approach run with this config's hash, or None (also when resume=false).
+    Cheap: no torch, no data; a repeated sweep costs little more than its start-up."""
+    if not cfg.resume:
+        return None
+    return Tracker(tracking_uri(cfg), experiment_name(cfg)).finished_run(config_hash(cfg))
+
+
+def provenance_tags(cfg: DictConfig, data_root: Path, git: dict, chash: str) -> dict[str, str]:
+    tags = {
+        "config_hash": chash,
+        "git_commit": git["commit"],
+        "git_dirty": git["dirty"],
+        "data_digest": data_digest(data_root),
+        "data_root": str(data_root),
+        "seed": str(cfg.seed),
+        "fusion": cfg.fusion.name,
+        "modality": cfg.modality.name,
+        "model": cfg.model.name,
+        "profile": cfg.profile.name,
+        "folds": cfg.folds.name,
+        "host": platform.node(),
+        "pid": str(os.getpid()),
+    }
+    tags.update({f"version.{k}": v for k, v in library_versions().items()})
+    return tags
+
+
+def temp_dir():
+    return tempfile.TemporaryDirectory(prefix="trip_exp_")
