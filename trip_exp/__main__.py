@@ -18,24 +18,10 @@ from omegaconf import DictConfig
 
 from .callbacks import STATUS_FILE
 from .config import ConfigError, check_overrides
-from .data import DataError
+from .data import DataError, configured_root
 from .metrics import METRICS
 
 USER_ERRORS = (ConfigError, DataError, ValueError)
-
-
-def check_data(data: DictConfig) -> None:
-    """The cheap data checks, before MLflow or torch are touched."""
-    from omegaconf import MissingMandatoryValue
-
-    try:
-        root = data.root
-    except MissingMandatoryValue:
-        raise DataError(
-            f"data.root is not set: pass data.root=/path/to/the/{data.name} folder"
-        ) from None
-    if root is not None and not Path(root).expanduser().is_dir():
-        raise DataError(f"data set root {root} does not exist or is not a folder")
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
@@ -65,7 +51,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(hc.runtime.output_dir) / STATUS_FILE
     try:
         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
-        check_data(cfg.data)
+        configured_root(cfg.data)  # cheap data checks before MLflow or torch
     except (ConfigError, DataError) as err:
         print(f"error: {err}", file=sys.stderr)
         out.write_text(json.dumps(status | {"status": "FAILED", "error": str(err)}))

@@ -26,44 +26,33 @@ def _figure(title: str) -> tuple[Figure, plt.Axes]:
     return fig, ax
 
 
-def precision_recall(series: dict[str, Curves], title: str = "Precision-recall") -> Figure:
+def _curve_figure(series: dict[str, Curves], x: str, y: str, title: str, legend: str) -> Figure:
     fig, ax = _figure(title)
     for label, c in series.items():
-        (line,) = ax.plot(100 * c["recall"], 100 * c["precision"], label=label, lw=1.4)
+        (line,) = ax.plot(100 * c[x], 100 * c[y], label=label, lw=1.4)
         i = _best(c)
-        ax.plot(
-            100 * c["recall"][i],
-            100 * c["precision"][i],
-            "o",
-            mfc="none",
-            ms=8,
-            color=line.get_color(),
-        )
-    ax.set_xlabel("Recall (%)")
-    ax.set_ylabel("Precision (%)")
-    ax.legend(fontsize=7, loc="upper right")
+        ax.plot(100 * c[x][i], 100 * c[y][i], "o", mfc="none", ms=8, color=line.get_color())
+    ax.set_xlabel(LABELS[x])
+    ax.set_ylabel(LABELS[y])
+    ax.legend(fontsize=7, loc=legend)
     fig.tight_layout()
     return fig
+
+
+LABELS = {
+    "recall": "Recall (%)",
+    "precision": "Precision (%)",
+    "trip_obj_det": "Trip object detection (%)",
+    "trip_iou": "Trip IoU (%)",
+}
+
+
+def precision_recall(series: dict[str, Curves], title: str = "Precision-recall") -> Figure:
+    return _curve_figure(series, "recall", "precision", title, "upper right")
 
 
 def iou_vs_detection(series: dict[str, Curves], title: str = "Trip IoU vs object detection"):
-    fig, ax = _figure(title)
-    for label, c in series.items():
-        (line,) = ax.plot(100 * c["trip_obj_det"], 100 * c["trip_iou"], label=label, lw=1.4)
-        i = _best(c)
-        ax.plot(
-            100 * c["trip_obj_det"][i],
-            100 * c["trip_iou"][i],
-            "o",
-            mfc="none",
-            ms=8,
-            color=line.get_color(),
-        )
-    ax.set_xlabel("Trip object detection (%)")
-    ax.set_ylabel("Trip IoU (%)")
-    ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    return fig
+    return _curve_figure(series, "trip_obj_det", "trip_iou", title, "upper left")
 
 
 def curves_csv(curves: Curves) -> str:

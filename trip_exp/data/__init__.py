@@ -18,6 +18,7 @@ __all__ = [
     "Frame",
     "FrameFiles",
     "Sequence",
+    "configured_root",
     "data_root",
     "discover",
     "iter_frames",
@@ -26,8 +27,8 @@ __all__ = [
 ]
 
 
-def data_root(data: DictConfig) -> Path:
-    """The data set folder a config names; for the twin, generated on first use."""
+def configured_root(data: DictConfig) -> Path | None:
+    """`data.root` checked without reading anything: None for the twin (generated)."""
     from omegaconf import MissingMandatoryValue
 
     try:
@@ -36,10 +37,21 @@ def data_root(data: DictConfig) -> Path:
         raise DataError(
             f"data.root is not set: pass data.root=/path/to/the/{data.name} folder"
         ) from None
+    if root is None:
+        if data.name != "synthetic":
+            raise DataError(f"data.root is not set for data={data.name}")
+        return None
+    root = Path(root).expanduser()
+    if not root.is_dir():
+        raise DataError(f"data set root {root} does not exist or is not a folder")
+    return root
+
+
+def data_root(data: DictConfig) -> Path:
+    """The data set folder a config names; for the twin, generated on first use."""
+    root = configured_root(data)
     if root is not None:
-        return Path(root).expanduser()
-    if data.name != "synthetic":
-        raise DataError(f"data.root is not set for data={data.name}")
+        return root
     from .synthetic import TwinSpec, cached_twin
 
     try:
