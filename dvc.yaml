@@ -1,9 +1,14 @@
-# data -> (later: hha -> experiments -> report). `dvc repro` reruns only what changed.
-# Stages read Hydra's conf/ files as dependencies, because `dvc repro` does not recompose
-# Hydra configs into params.yaml.
+# data -> hha -> experiments (Table I's approaches with the paper's grid, Table II) -> report.
+# `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
+# runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
+# (results/runs/*.json), which is what the report reads. Finished runs with the same config
+# hash are reused (resume), so a rerun stage only trains what is new.
+vars:
+  - data: data/twin
+    hha: data/hha
 stages:
   data:
-    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${seed} --out data/twin --force --jobs 2
+    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${seed} --out ${data} --force --jobs 2 --no-hha
     deps:
       - trip_exp/data/synthetic.py
       - conf/profile/${profile}.yaml
@@ -11,4 +16,133 @@ stages:
       - profile
       - seed
     outs:
-      - data/twin
+      - ${data}
+  hha:
+    cmd: python -m trip_exp.data hha ${data} --out ${hha} --floor-limit 1.9 --jobs 2
+    deps:
+      - ${data}
+      - trip_exp/data/hha.py
+    outs:
+      - ${hha}
+  single:
+    foreach: ${single}
+    do:
+      cmd: >-
+        python -m trip_exp +sweep=${item.sweep} fusion=none ${item.overrides} profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        tracking.experiment=dvc-${profile}
+        receipt=results/runs/${key}.json ${launch}
+      deps: &experiment_deps
+        - ${data}
+        - ${hha}
+        - trip_exp
+        - conf
+        - sweeps
+      params:
+        - profile
+        - seed
+        - single.${key}
+      outs:
+        - results/runs/${key}.json:
+            cache: false
+  fused:
+    foreach: ${fused}
+    do:
+      cmd: >-
+        python -m trip_exp +sweep=${item.sweep} ${item.overrides} profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        tracking.experiment=dvc-${profile}
+        receipt=results/runs/${key}.json ${launch}
+      deps: *experiment_deps
+      params:
+        - profile
+        - seed
+        - fused.${key}
+      outs:
+        - results/runs/${key}.json:
+            cache: false
+  overlay:
+    foreach: ${overlay}
+    do:
+      cmd: >-
+        python -m trip_exp +sweep=${item.sweep} fusion=late_overlay modality=${item.modality}
+        profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
+      deps:
+        - ${data}
+        - ${hha}
+        - trip_exp
+        - conf
+        - sweeps
+        - results/runs/none_rgb.json
+        - results/runs/none_${item.modality}.json
+      params:
+        - profile
+        - seed
+        - overlay.${key}
+      outs:
+        - results/runs/${key}.json:
+            cache: false
+  table2:
+    cmd: >-
+      python -m trip_exp +sweep=${table2.sweep}
+      profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+      tracking.experiment=dvc-${profile} receipt=results/runs/table2.json ${launch}
+    deps: *experiment_deps
+    params:
+      - profile
+      - seed
+      - table2
+    outs:
+      - results/runs/table2.json:
+          cache: false
+  report:
+    cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
+    deps:
+      - trip_exp/report.py
+      - trip_exp/plots.py
+      - trip_exp/paper_tables.csv
+      - results/runs/none_rgb.json
+      - results/runs/none_d.json
+      - results/runs/none_hha.json
+      - results/runs/early_d.json
+      - results/runs/early_hha.json
+      - results/runs/mid_d.json
+      - results/runs/mid_hha.json
+      - results/runs/late_prop_d.json
+      - results/runs/late_prop_hha.json
+      - results/runs/late_overlay_d.json
+      - results/runs/late_overlay_hha.json
+      - results/runs/table2.json
+    outs:
+      - results/table1.md:
+          cache: false
+      - results/table1.tex:
+          cache: false
+      - results/table1.csv:
+          cache: false
+      - results/table2.md:
+          cache: false
+      - results/table2.tex:
+          cache: false
+      - results/table2.csv:
+          cache: false
+      - results/fig_pr_nonfusion.png:
+          cache: false
+      - results/fig_pr_nonfusion.pdf:
+          cache: false
+      - results/fig_pr_fusion.png:
+          cache: false
+      - results/fig_pr_fusion.pdf:
+          cache: false
+      - results/fig_iou_objdet.png:
+          cache: false
+      - results/fig_iou_objdet.pdf:
+          cache: false
+    metrics:
+      - results/metrics.json:
+          cache: false
+    plots:
+      - results/curves:
+          cache: false
+          x: recall
+          y: precision
+          template: linear

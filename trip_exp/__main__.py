@@ -25,6 +25,8 @@ USER_ERRORS = (ConfigError, DataError, ValueError)
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
+    from .tracking import experiment_name
+
     if outcome.status == "SKIPPED":
         return
     names = ["precision", "recall", "f1", "trip_iou", "obj_det"]
@@ -32,7 +34,7 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
     rows = [*outcome.folds, ("mean of folds", outcome.points["max_f1"])]
     for fold, p in rows:
         print(f"{fold:<24}" + "".join(f"{100 * p[m]:>9.1f}%" for m in METRICS))
-    print(f"\nrun {outcome.run_id} in experiment trip_exp-{cfg.profile.name}-{cfg.data.name}")
+    print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
     if uri.startswith("sqlite:"):
         print(f"browse: mlflow ui --backend-store-uri {uri}   (then http://127.0.0.1:5000)")
     else:

@@ -29,3 +29,20 @@ class SweepCallback(Callback):
         print("sweep: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
         for s in bad:
             print(f"  {s['status']}: {' '.join(s['overrides'])}: {s.get('error', '')}")
+        if config.get("receipt"):
+            if bad or not statuses:
+                raise SystemExit(f"sweep incomplete: no receipt written to {config.receipt}")
+            write_receipt(Path(config.receipt), statuses)
+
+
+def write_receipt(path: Path, statuses: list[dict]) -> None:
+    """The sweep's jobs and their MLflow runs: what a DVC stage records as its output."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    jobs = sorted(
+        ({"overrides": s["overrides"], "run_id": s["run_id"]} for s in statuses),
+        key=lambda j: j["overrides"],
+    )
+    runs = sorted(j["run_id"] for j in jobs)
+    tmp.write_text(json.dumps({"runs": runs, "jobs": jobs}, indent=1, sort_keys=True) + "\n")
+    tmp.replace(path)

@@ -41,7 +41,7 @@ def load(cfg: DictConfig):
     """Check the approach, read every frame once, split the folds, make the samples."""
     check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
     root = data_root(cfg.data)
-    sequences = discover(root)
+    sequences = discover(root, cfg.data.get("hha_root"))
     modalities = stream_modalities(cfg.fusion.name, cfg.modality.name)
     hha_dirs = [cfg.data.hha_folder] if "hha" in modalities else []
     frames = list(
@@ -279,7 +279,8 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
             return ApproachOutcome("SKIPPED", done.info.run_id)
     root, folds, samples = load(cfg)
     show_plan(cfg, root, folds)
-    tags = provenance_tags(cfg, root, git := git_state(), chash) | {"level": "approach"}
+    roots = [root] + ([Path(cfg.data.hha_root)] if cfg.data.get("hha_root") else [])
+    tags = provenance_tags(cfg, roots, git := git_state(), chash) | {"level": "approach"}
     outcome = ApproachOutcome("RUNNING")
     with sigterm_as_killed(), tracker.run(name, tags) as run_id:
         outcome.run_id = run_id

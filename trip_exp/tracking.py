@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from .config import PROJECT_ROOT
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
-UNHASHED = ("tracking", "resume", "dry_run", "hydra")
+UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra")
 # Ditto inside `train`: the device and autocast choice do not change the experiment.
 UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
@@ -69,12 +69,13 @@ def client_for(uri: str):
 
         for name in ("mlflow.store.db.utils", "alembic"):  # table creation chatter
             logging.getLogger(name).setLevel(logging.WARNING)
+        os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
         _CLIENTS[uri] = MlflowClient(tracking_uri=uri)
     return _CLIENTS[uri]
 
 
 def experiment_name(cfg: DictConfig) -> str:
-    return f"trip_exp-{cfg.profile.name}-{cfg.data.name}"
+    return cfg.tracking.get("experiment") or f"trip_exp-{cfg.profile.name}-{cfg.data.name}"
 
 
 def ensure_experiment(uri: str, name: str) -> str:
@@ -154,13 +155,18 @@ def git_state(root: Path = PROJECT_ROOT) -> dict[str, str]:
 
 
 def data_digest(root: Path) -> str:
-    """sha256 over every file's relative path and bytes; cached beside the data by a
-    fingerprint of names, sizes and modification times."""
-    root = Path(root)
-    files = sorted(p for p in root.rglob("*") if p.is_file() and p.name != ".trip_exp_digest")
+    """sha256 over every file's relative path and bytes; cached under the project (never in
+    the data set, which may be read-only or a DVC output) by a fingerprint of names, sizes
+    and modification times."""
+    root = Path(root).resolve()
+    files = sorted(p for p in root.rglob("*") if p.is_file())
     stats = [(str(p.relative_to(root)), p.stat().st_size, p.stat().st_mtime_ns) for p in files]
     fingerprint = hashlib.sha256(json.dumps(stats).encode()).hexdigest()
-    cache = root / ".trip_exp_digest"
+    cache = (
+        PROJECT_ROOT
+        / ".cache"
+        / f"digest-{hashlib.sha256(str(root).encode()).hexdigest()[:16]}.json"
+    )
     try:
         cached = json.loads(cache.read_text())
         if cached["fingerprint"] == fingerprint:
@@ -175,8 +181,9 @@ def data_digest(root: Path) -> str:
                 h.update(chunk)
     digest = h.hexdigest()
     try:
+        cache.parent.mkdir(exist_ok=True)
         cache.write_text(json.dumps({"fingerprint": fingerprint, "digest": digest}))
-    except OSError:  # a read-only data set still gets its digest
+    except OSError:  # a read-only project still gets its digest
         pass
     return digest
 
@@ -293,13 +300,18 @@ def already_finished(cfg: DictConfig):
     return Tracker(tracking_uri(cfg), experiment_name(cfg)).finished_run(config_hash(cfg))
 
 
-def provenance_tags(cfg: DictConfig, data_root: Path, git: dict, chash: str) -> dict[str, str]:
+def provenance_tags(cfg: DictConfig, roots: list[Path], git: dict, chash: str) -> dict[str, str]:
+    """`roots`: the data set, then any folder of derived inputs (HHA written beside it)."""
+    digests = [data_digest(r) for r in roots]
+    digest = (
+        digests[0] if len(digests) == 1 else hashlib.sha256("".join(digests).encode()).hexdigest()
+    )
     tags = {
         "config_hash": chash,
         "git_commit": git["commit"],
         "git_dirty": git["dirty"],
-        "data_digest": data_digest(data_root),
-        "data_root": str(data_root),
+        "data_digest": digest,
+        "data_root": str(roots[0]),
         "seed": str(cfg.seed),
         "fusion": cfg.fusion.name,
         "modality": cfg.modality.name,

@@ -167,7 +167,8 @@ def train(
     best_state = None
     start = time.perf_counter()
     queue: list[int] = []
-    bar = tqdm(range(1, iterations + 1), desc=desc, disable=not progress, leave=False)
+    # disable=None: no bar when stderr is not a terminal (logs, CI), one line per fold instead
+    bar = tqdm(range(1, iterations + 1), desc=desc, disable=None if progress else True, leave=False)
     for it in bar:
         if not queue:  # one pass over the training frames in a fresh random order
             queue = torch.randperm(len(train_set), generator=order).tolist()

@@ -8,4 +8,5 @@ width: ${profile.twin.width}
 frames: ${profile.twin.frames}             # per floor: ground, 2nd, 4th, 7th
 depth_unit_m: 0.001     # the twin writes millimetres
 hha_folder: HHA_2       # HHA with the paper's floor limit (both written with the twin)
+hha_root: null          # null: HHA folders inside each sequence; else <hha_root>/<sequence>/
 on_bad_frame: error     # or skip: leave bad frames out, listed in one warning

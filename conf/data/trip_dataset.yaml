@@ -4,6 +4,7 @@ name: trip_dataset
 root: ???               # the folder holding the four floor sequences
 depth_unit_m: 0.001     # not published; Kinect 2 recorders usually write millimetres
 hha_folder: HHA_2       # HHA with the paper's floor limit
+hha_root: null          # null: HHA folders inside each sequence; else <hha_root>/<sequence>/
 on_bad_frame: error     # or skip: leave bad frames out, listed in one warning
 # For `python -m trip_exp.data hha`: the Kinect 2 colour camera is not published; these are
 # Kinect-2-like intrinsics at 540 x 960 (0-based pixel centres).

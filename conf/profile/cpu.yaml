@@ -9,5 +9,5 @@ profile:
   input: {height: 135, width: 240}
   twin: {height: 270, width: 480, frames: [30, 32, 40, 16]}
 train:
-  iterations: 300
+  iterations: 150
   val_every: 25

@@ -1,3 +1,4 @@
 # MLflow in a sqlite file at the project root (null: sqlite:///<project root>/mlflow.db).
 name: local
 uri: null
+experiment: null   # null: trip_exp-<profile>-<data>

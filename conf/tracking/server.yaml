@@ -1,3 +1,4 @@
 # A shared MLflow server, e.g. `mlflow server --host 127.0.0.1 --port 5000` (see README).
 name: server
 uri: http://127.0.0.1:5000
+experiment: null   # null: trip_exp-<profile>-<data>

@@ -104,7 +104,7 @@ def _synth(args) -> None:
             raise DataError(
                 f"no profile {args.profile!r}; choose from: {', '.join(options('profile'))}"
             )
-        twin.update(OmegaConf.to_container(OmegaConf.load(path).twin))
+        twin.update(OmegaConf.to_container(OmegaConf.load(path).profile.twin))
     given = {k: getattr(args, k) for k in twin if getattr(args, k) is not None}
     twin.update(given)
     try:
@@ -119,6 +119,7 @@ def _synth(args) -> None:
             preview=args.preview,
             jobs=args.jobs,
             force=args.force,
+            hha=not args.no_hha,
         )
     except FileExistsError as err:
         raise DataError(str(err)) from None
@@ -143,7 +144,7 @@ def _hha(args) -> None:
     if K is None and twin.is_file():  # the twin knows its camera
         K = np.array(json.loads(twin.read_text())["K"])
     start = time.perf_counter()
-    n = write_hha(root, K, args.floor_limit, args.depth_unit, args.jobs)
+    n = write_hha(root, K, args.floor_limit, args.depth_unit, args.jobs, args.out)
     folders = "HHA/ and HHA_2/" if args.floor_limit else "HHA/"
     print(
         f"encoded {n} frame(s) into {folders} in {time.perf_counter() - start:.1f} s "
@@ -179,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preview", action="store_true", help="write a contact sheet per floor")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
+    p.add_argument("--no-hha", action="store_true", help="leave HHA to `hha` (as dvc.yaml does)")
     p.set_defaults(run=_synth)
     p = sub.add_parser("hha", help="write HHA/ (and HHA_2/ with --floor-limit) from depth")
     p.add_argument("root")
@@ -201,6 +203,12 @@ def main(argv: list[str] | None = None) -> int:
         help="metres per depth PNG unit (default %(default)s)",
     )
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write OUT/<sequence>/HHA*/ instead of inside ROOT (data.hha_root=OUT)",
+    )
     p.set_defaults(run=_hha)
     args = parser.parse_args(argv)
     try:

@@ -260,7 +260,7 @@ def prepare_folders(seq_dir: Path, floor_limit_m, depth_unit_m, K) -> None:
         if record.is_file() and json.loads(record.read_text()) == params:
             continue
         shutil.rmtree(folder, ignore_errors=True)
-        folder.mkdir()
+        folder.mkdir(parents=True)
         record.write_text(json.dumps(params) + "\n")
 
 
@@ -274,14 +274,16 @@ def write_images(raw_m: np.ndarray, K, outs) -> None:
         os.replace(tmp, out)
 
 
-def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1) -> int:
+def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1, out=None) -> int:
     """Write ``HHA/`` (and, with a floor limit, ``HHA_2/``) for every sequence under ``root``,
     skipping frames already up to date; returns how many frames were encoded. ``K`` None:
-    Kinect-2-like intrinsics at each frame's size."""
+    Kinect-2-like intrinsics at each frame's size. ``out``: write ``out/<sequence>/HHA*/``
+    instead of inside the data set (which then stays read-only; `data.hha_root` reads it)."""
     K = None if K is None else np.asarray(K, float).tolist()
+    out = None if out is None else Path(out)
     tasks = [
         (depth, outs, K, depth_unit_m)
-        for depth, outs in stale_frames(Path(root), floor_limit_m, depth_unit_m, K)
+        for depth, outs in stale_frames(Path(root), floor_limit_m, depth_unit_m, K, out)
     ]
     bar = dict(total=len(tasks), desc="HHA", unit="frame", file=sys.stderr, disable=None)
     if jobs > 1 and len(tasks) > 1:
@@ -296,19 +298,20 @@ def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1) -> i
     return len(tasks)
 
 
-def stale_frames(root: Path, floor_limit_m, depth_unit_m, K=None):
+def stale_frames(root: Path, floor_limit_m, depth_unit_m, K=None, out: Path | None = None):
     """(depth file, [(HHA file, floor limit), ...]) for every frame whose HHA is missing or
     older than its depth."""
     todo = []
     for seq in discover(root):
-        prepare_folders(seq.path, floor_limit_m, depth_unit_m, K)
+        seq_out = seq.path if out is None else out / seq.name
+        prepare_folders(seq_out, floor_limit_m, depth_unit_m, K)
         for f in seq.frames:
             if f.depth is None:
                 continue
             stamp = f.colour.stem.split("_", 2)[2]
             made = f.depth.stat().st_mtime
             outs = [
-                (str(hha_file(seq.path, name, f.index, stamp)), limit)
+                (str(hha_file(seq_out, name, f.index, stamp)), limit)
                 for name, limit in hha_folders(floor_limit_m)
             ]
             outs = [

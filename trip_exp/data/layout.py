@@ -70,19 +70,28 @@ class Frame:
         return self.labels.shape
 
 
-def discover(root: str | Path) -> list[Sequence]:
+def discover(root: str | Path, hha_root: str | Path | None = None) -> list[Sequence]:
     """Find the sequences under ``root`` and pair their files by frame index.
 
     A sequence is any sub-folder with a ``colour`` folder; they are sorted by name, which for
-    the real set (timestamped names) is recording order.
+    the real set (timestamped names) is recording order. HHA folders are looked for in each
+    sequence, or in ``hha_root/<sequence>/`` when given (HHA written beside a read-only set).
     """
     root = Path(root)
+    if hha_root is not None and not Path(hha_root).is_dir():
+        raise DataError(
+            f"HHA root {hha_root} does not exist: run `python -m trip_exp.data hha "
+            f"{root} --out {hha_root}`"
+        )
     if not root.is_dir():
         raise DataError(f"data set root {root} does not exist or is not a folder")
     seq_dirs = sorted(p for p in root.iterdir() if (p / COLOUR_DIR).is_dir())
     if not seq_dirs:
         raise DataError(f"no sequences under {root}: expected sub-folders with a '{COLOUR_DIR}/'")
-    return [_discover_sequence(p) for p in seq_dirs]
+    return [
+        _discover_sequence(p, None if hha_root is None else Path(hha_root) / p.name)
+        for p in seq_dirs
+    ]
 
 
 def _index_folder(folder: Path, pattern: re.Pattern) -> dict[str, Path]:
@@ -98,7 +107,7 @@ def _index_folder(folder: Path, pattern: re.Pattern) -> dict[str, Path]:
     return found
 
 
-def _discover_sequence(path: Path) -> Sequence:
+def _discover_sequence(path: Path, hha_dir: Path | None = None) -> Sequence:
     for sub in (DEPTH_DIR, LABEL_DIR):
         if not (path / sub).is_dir():
             raise DataError(f"sequence {path} has no '{sub}/' folder")
@@ -107,7 +116,8 @@ def _discover_sequence(path: Path) -> Sequence:
         raise DataError(f"no colour frames (colourimg_<idx>_<stamp>.png) in {path / COLOUR_DIR}")
     depth = _index_folder(path / DEPTH_DIR, DEPTH_RE)
     labels = _index_folder(path / LABEL_DIR, LABEL_RE)
-    hha = {d: _index_folder(path / d, HHA_RE) for d in HHA_DIRS if (path / d).is_dir()}
+    hha_dir = path if hha_dir is None else hha_dir
+    hha = {d: _index_folder(hha_dir / d, HHA_RE) for d in HHA_DIRS if (hha_dir / d).is_dir()}
     frames = []
     for idx, colour_file in colour.items():
         frame_hha = {d: files[idx] for d, files in hha.items() if idx in files}

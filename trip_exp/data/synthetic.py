@@ -954,9 +954,11 @@ def generate(
     jobs: int = 1,
     force: bool = False,
     progress: bool = True,
+    hha: bool = True,
 ) -> Path:
-    """Write the twin under ``out`` in the real layout. It is written to a temporary folder
-    beside ``out`` and moved into place at the end, so a crash leaves no half data set."""
+    """Write the twin under ``out`` in the real layout, with ``HHA/`` and ``HHA_2/`` unless
+    ``hha`` is False. It is written to a temporary folder beside ``out`` and moved into place
+    at the end, so a crash leaves no half data set."""
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not force:
         raise FileExistsError(f"{out} exists and is not empty; pass --force to replace it")
@@ -965,8 +967,9 @@ def generate(
     for name in SEQUENCES:
         for sub in ("colour", "depth", "labels"):
             (tmp / name / sub).mkdir(parents=True)
-        prepare_folders(tmp / name, PAPER_FLOOR_LIMIT_M, DEPTH_UNIT_M, twin_camera(spec))
-    tasks = [(spec, f, i, str(tmp)) for f, n in enumerate(spec.frames) for i in range(n)]
+        if hha:
+            prepare_folders(tmp / name, PAPER_FLOOR_LIMIT_M, DEPTH_UNIT_M, twin_camera(spec))
+    tasks = [(spec, f, i, str(tmp), hha) for f, n in enumerate(spec.frames) for i in range(n)]
     if jobs > 1:
         import multiprocessing as mp
 
@@ -1028,7 +1031,7 @@ _SCENE_CACHE: dict = {}
 
 
 def _frame_task(task) -> None:
-    spec, floor, index, tmp = task
+    spec, floor, index, tmp, with_hha = task
     key = (spec, floor)  # tasks come floor by floor: build each floor's scene once per process
     if key not in _SCENE_CACHE:
         _SCENE_CACHE.clear()
@@ -1038,6 +1041,8 @@ def _frame_task(task) -> None:
     idx, stamp = frame_names(floor, index)
     seq_dir = Path(tmp) / SEQUENCES[floor]
     units = write_frame(seq_dir, idx, stamp, colour, depth, labels, masks, kinds)
+    if not with_hha:
+        return
     # HHA from the depth as it was written, so it equals the HHA of the depth PNG read back.
     outs = [
         (str(hha_file(seq_dir, name, idx, stamp)), limit)

@@ -1,0 +1,219 @@
+"""The report from an MLflow store, and `dvc repro` end to end in a temporary clone."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from trip_exp.config import PROJECT_ROOT
+from trip_exp.metrics import THRESHOLDS
+from trip_exp.plots import curves_csv
+from trip_exp.report import main as report_main
+from trip_exp.tracking import Tracker
+
+
+def fake_curves(scale: float) -> dict[str, np.ndarray]:
+    t = THRESHOLDS
+    precision = np.clip(0.2 + scale * t, 0, 1)
+    recall = np.clip(1 - t, 0, 1)
+    f1 = 2 * precision * recall / np.maximum(precision + recall, 1e-9)
+    return {
+        "threshold": t,
+        "precision": precision,
+        "recall": recall,
+        "f1": f1,
+        "trip_iou": f1 / 2,
+        "trip_obj_det": recall,
+    }
+
+
+def add_run(tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fcn32s_vgg16"):
+    tags = {
+        "level": "approach",
+        "fusion": fusion,
+        "modality": modality,
+        "model": model,
+        "folds": folds,
+        "profile": "smoke",
+        "data_digest": "abc",
+        "git_commit": "123",
+    }
+    name = "tripnet" if model == "tripnet" else f"{fusion}-{modality}"
+    with tracker.run(name, tags) as run_id:
+        tracker.log_metrics(
+            run_id,
+            {
+                "precision": 0.3,
+                "recall": 0.6,
+                "f1": f1,
+                "trip_iou": 0.2,
+                "trip_obj_det": 0.7,
+                "threshold": 0.4,
+                "val_loss": val_loss,
+            },
+        )
+        tracker.client.log_text(run_id, curves_csv(fake_curves(f1)), "curves.csv")
+    return run_id
+
+
+def test_report_tables_select_by_validation_loss(tmp_path, capsys):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "trip_exp-smoke-synthetic")
+    worse = add_run(tracker, "none", "rgb", 0.50, val_loss=0.30)  # grid point, higher val loss
+    chosen = add_run(tracker, "none", "rgb", 0.40, val_loss=0.20)
+    add_run(tracker, "mid", "hha", 0.45, val_loss=0.25)
+    add_run(tracker, "none", "rgb", 0.55, val_loss=0.2, folds="ground_floor")
+    add_run(tracker, "none", "rgb", 0.10, val_loss=0.2, folds="ground_floor", model="tripnet")
+    out = tmp_path / "results"
+    assert (
+        report_main(
+            ["--tracking-uri", uri, "--experiment", "trip_exp-smoke-synthetic", "--out", str(out)]
+        )
+        == 0
+    )
+    assert "4/14 rows have a finished run" in capsys.readouterr().out
+    md = (out / "table1.md").read_text()
+    rows = [line for line in md.splitlines() if line.startswith("| ") and "Fusion" not in line]
+    assert len(rows) == 11
+    # ours / paper (difference); ties with the best are bold too
+    assert rows[2].startswith("| None | RGB | **30.0** / 43.9 (-13.9)")
+    assert "**45.0** / 53.1 (-8.1)" in rows[8]  # mid RGB-HHA has the best F1 of ours: bold
+    assert chosen[:8] in rows[2] and worse[:8] not in md
+    assert "missing / 39.2" in rows[0] and "no finished run" in rows[0]
+    assert "profile `smoke`" in md
+    table = list(csv_rows(out / "table1.csv"))
+    assert table[2]["ours_f1"] == "40.00" and table[2]["paper_f1"] == "50.8"
+    assert table[2]["grid_points"] == "2" and table[2]["run_id"] == chosen
+    tex = (out / "table1.tex").read_text()
+    assert "\\toprule" in tex and "\\textbf{45.0}" in tex and "Late Prop." in tex
+    t2 = (out / "table2.md").read_text()
+    assert "| TripNet | RGB |" in t2 and "| None | RGB | **30.0** / 56.7" in t2
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["table1"]["none-rgb"]["f1"] == 40.0 and "tripnet" in metrics["table2"]
+    for name in ("fig_pr_nonfusion", "fig_pr_fusion", "fig_iou_objdet"):
+        assert (out / f"{name}.png").stat().st_size > 1000 and (out / f"{name}.pdf").is_file()
+    assert (out / "curves" / "table1-none-rgb.csv").is_file()
+    arts = {a.path for a in tracker.client.list_artifacts(chosen, "report")}
+    assert "report/fig_pr_nonfusion.png" in arts
+    assert not list(tmp_path.glob(".report-*"))  # the temporary folder is gone
+
+
+def csv_rows(path):
+    import csv
+
+    with open(path) as f:
+        yield from csv.DictReader(f)
+
+
+def test_report_names_a_missing_experiment(tmp_path, capsys):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    Tracker(uri, "something-else")
+    assert (
+        report_main(["--tracking-uri", uri, "--experiment", "nope", "--out", str(tmp_path / "r")])
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert "no experiment 'nope'" in err and "something-else" in err
+    assert not (tmp_path / "r" / "table1.md").exists()
+
+
+# --- dvc repro ---------------------------------------------------------------------------------
+
+
+def working_copy(dst):
+    """The working tree (tracked and untracked, not ignored) as a fresh git repository."""
+    files = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=PROJECT_ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split("\0")
+    for name in filter(None, files):
+        src = PROJECT_ROOT / name
+        if not src.exists() and not src.is_symlink():
+            continue
+        target = dst / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_symlink():
+            target.symlink_to(os.readlink(src))
+        else:
+            shutil.copy2(src, target)
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    subprocess.run([*git, "add", "-A"], cwd=dst, check=True)
+    subprocess.run([*git, "commit", "-qm", "copy"], cwd=dst, check=True)
+
+
+def dvc(repo, *args):
+    return subprocess.run(
+        [sys.executable, "-m", "dvc", *args],
+        cwd=repo,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "DVC_NO_ANALYTICS": "1"},
+    )
+
+
+def smoke_params(repo, grid: bool):
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["profile"] = "smoke"
+    params["launch"] = "hydra/launcher=basic"  # no worker start-up per stage: quicker here
+    if not grid:
+        for group in ("single", "fused", "overlay"):
+            for item in params[group].values():
+                item["sweep"] = "single"
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+
+
+def run_pipeline(tmp_path, grid: bool):
+    repo = tmp_path / "repo"
+    working_copy(repo)
+    smoke_params(repo, grid)
+    first = dvc(repo, "repro")
+    assert first.returncode == 0, first.stdout[-4000:] + first.stderr[-4000:]
+    for name in (
+        "table1.md",
+        "table1.tex",
+        "table1.csv",
+        "table2.md",
+        "metrics.json",
+        "fig_pr_fusion.png",
+        "fig_iou_objdet.pdf",
+    ):
+        assert (repo / "results" / name).is_file(), name
+    table = (repo / "results" / "table1.md").read_text()
+    assert "no finished run" not in table  # all 11 approaches
+    again = dvc(repo, "repro")
+    assert again.returncode == 0
+    assert "Data and pipelines are up to date" in again.stdout, again.stdout
+    return repo
+
+
+def test_dvc_repro_smoke_pipeline(tmp_path):
+    repo = run_pipeline(tmp_path, grid=False)
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["fused"]["mid_hha"]["overrides"] = "fusion=mid modality=hha fusion.at=fc6"
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    changed = dvc(repo, "repro")
+    assert changed.returncode == 0, changed.stderr[-3000:]
+    ran = {
+        line.split("'")[1]
+        for line in changed.stdout.splitlines()
+        if line.startswith("Running stage")
+    }
+    assert ran == {"fused@mid_hha", "report"}, changed.stdout
+    shown = dvc(repo, "metrics", "show", "--json")
+    assert shown.returncode == 0 and "table1" in shown.stdout
+
+
+@pytest.mark.slow
+def test_dvc_repro_smoke_pipeline_with_the_papers_grid(tmp_path):
+    run_pipeline(tmp_path, grid=True)
