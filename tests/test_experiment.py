@@ -135,43 +135,38 @@ def test_other_sweeps_expand(sweep, jobs):
     assert sum(line.startswith("dry run:") for line in proc.stdout.splitlines()) == jobs
 
 
-def test_two_parallel_jobs_on_a_fresh_store(tmp_path, cache):
+JOBLIB = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "train.threads=1")
+
+
+def joblib_sweep(tmp_path, cache, *overrides):
+    """A smoke multirun with two parallel joblib jobs on a fresh store."""
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     proc = app(
         "-m",
-        "fusion=none",
-        "modality=rgb,d",
+        *overrides,
         "profile=smoke",
-        "train.iterations=2",
-        "hydra/launcher=joblib",
-        "hydra.launcher.n_jobs=2",
-        "train.threads=1",
+        *JOBLIB,
         f"tracking.uri={uri}",
         f"hydra.sweep.dir={tmp_path}/multirun",
         env=cache,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
+    return uri, proc
+
+
+def test_two_parallel_jobs_on_a_fresh_store(tmp_path, cache):
+    uri, proc = joblib_sweep(tmp_path, cache, "fusion=none", "modality=rgb,d", "train.iterations=2")
     assert "sweep: 2 FINISHED" in proc.stdout
     assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
 
 
 @pytest.mark.slow
 def test_the_eight_approaches_with_joblib_on_a_fresh_store(tmp_path, cache):
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
-    proc = app(
-        "-m",
-        "fusion=early,mid,late_overlay,late_prop",
-        "modality=d,hha",
-        "profile=smoke",
-        "hydra/launcher=joblib",
-        "hydra.launcher.n_jobs=2",
-        "train.threads=1",
-        f"tracking.uri={uri}",
-        f"hydra.sweep.dir={tmp_path}/m",
-        env=cache,
+    uri, proc = joblib_sweep(
+        tmp_path, cache, "fusion=early,mid,late_overlay,late_prop", "modality=d,hha"
     )
-    assert proc.returncode == 0, proc.stderr[-3000:]
     assert "sweep: 8 FINISHED" in proc.stdout
+    assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
 
 
 def test_a_failing_job_is_failed_and_the_sweep_goes_on(tmp_path, cache):

@@ -197,3 +197,33 @@ def test_twin_carries_hha_of_its_own_camera(tmp_path):
             hha.fill_depth(raw), s.kinect2_matrix(48, 80), raw, (None, 1.9)
         )
         assert (f.hha["HHA"] == expected[0]).all() and (f.hha["HHA_2"] == expected[1]).all()
+
+
+def test_hha_beside_a_read_only_set(tmp_path):
+    """`hha --out` leaves the data set untouched; `discover(root, hha_root)` reads it back."""
+    root, out = tmp_path / "K2", tmp_path / "K2-hha"
+    make_dataset(root, frames=(1, 1))
+    before = sorted(p.relative_to(root) for p in root.rglob("*"))
+    proc = run_hha(root, "--floor-limit", "1.9", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.relative_to(root) for p in root.rglob("*")) == before
+    seqs = discover(root, out)
+    frame = read_frame(seqs[0].frames[0], 0.001, hha_dirs=["HHA_2"])
+    assert frame.files.hha["HHA_2"].is_relative_to(out)
+    with pytest.raises(ValueError, match="HHA root .* does not exist"):
+        discover(root, tmp_path / "nowhere")
+
+
+def test_twin_without_hha_then_hha_out_matches_the_twin_with_it(tmp_path):
+    spec = s.TwinSpec(3, 48, 80, (1, 1, 1, 1))
+    plain = s.generate(spec, tmp_path / "plain", progress=False, hha=False)
+    assert not list(plain.glob("*/HHA*"))
+    full = s.generate(spec, tmp_path / "full", progress=False)
+    K = s.twin_camera(spec)
+    hha.write_hha(plain, K, 1.9, s.DEPTH_UNIT_M, out=tmp_path / "hha")
+    for a, b in zip(
+        sorted((tmp_path / "hha").glob("*/HHA_2/*.png")),
+        sorted(full.glob("*/HHA_2/*.png")),
+        strict=True,
+    ):
+        assert np.array_equal(cv2.imread(str(a)), cv2.imread(str(b)))
