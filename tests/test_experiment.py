@@ -288,3 +288,26 @@ def test_tracking_server_receives_a_run(tmp_path, cache):
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(30)
+
+
+def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
+    """The repeat check reads the sqlite store directly; it must agree with MLflow's search."""
+    from trip_exp.tracking import Tracker, _finished_in_sqlite, experiment_exists
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "exp")
+    with tracker.run("old", {"config_hash": "h1", "level": "approach"}):
+        pass
+    with tracker.run("new", {"config_hash": "h1", "level": "approach"}) as newest:
+        pass
+    with tracker.run("child", {"config_hash": "h2"}, parent=newest):
+        pass
+    with pytest.raises(RuntimeError), tracker.run("broken", {"config_hash": "h3"}):
+        raise RuntimeError("boom")
+    assert _finished_in_sqlite(uri, "exp", "h1") == (newest, "new")
+    assert tracker.finished_run("h1").info.run_id == newest
+    assert _finished_in_sqlite(uri, "exp", "h2") is None  # fold runs are not approaches
+    assert _finished_in_sqlite(uri, "exp", "h3") is None  # FAILED is not finished
+    assert experiment_exists(uri, "exp") and not experiment_exists(uri, "other")
+    with pytest.raises(LookupError):
+        _finished_in_sqlite("http://127.0.0.1:1", "exp", "h1")

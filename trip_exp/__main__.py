@@ -75,11 +75,9 @@ def main(cfg: DictConfig) -> None:
         torch.set_num_threads(int(cfg.train.threads))
     done = already_finished(cfg)
     if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
-        print(
-            f"{done.info.run_name}: already finished as run {done.info.run_id} "
-            "(resume=false reruns it)"
-        )
-        out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": done.info.run_id}))
+        run_id, run_name = done
+        print(f"{run_name}: already finished as run {run_id} (resume=false reruns it)")
+        out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": run_id}))
         return
 
     from .experiment import run

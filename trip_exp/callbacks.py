@@ -15,9 +15,11 @@ STATUS_FILE = "trip_exp_status.json"
 
 class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
-        from .tracking import ensure_experiment, experiment_name, tracking_uri
+        from .tracking import ensure_experiment, experiment_exists, experiment_name, tracking_uri
 
-        ensure_experiment(tracking_uri(config), experiment_name(config))
+        uri, name = tracking_uri(config), experiment_name(config)
+        if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
+            ensure_experiment(uri, name)
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)

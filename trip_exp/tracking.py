@@ -292,12 +292,75 @@ class Tracker:
         return Path(self.client.download_artifacts(run_id, path, str(dst)))
 
 
-def already_finished(cfg: DictConfig):
-    """The FINISHED approach run with this config's hash, or None (also when resume=false).
-    Cheap: no torch, no data; a repeated sweep costs little more than its start-up."""
+def already_finished(cfg: DictConfig) -> tuple[str, str] | None:
+    """(run id, run name) of the FINISHED approach run with this config's hash, or None (also
+    when resume=false). Cheap: no torch, no data, and for a local sqlite store not even
+    MLflow, so a repeated sweep costs little more than Hydra's start-up."""
     if not cfg.resume:
         return None
-    return Tracker(tracking_uri(cfg), experiment_name(cfg)).finished_run(config_hash(cfg))
+    uri, name, chash = tracking_uri(cfg), experiment_name(cfg), config_hash(cfg)
+    try:
+        return _finished_in_sqlite(uri, name, chash)
+    except LookupError:  # not a local sqlite store, or one this reader does not understand
+        run = Tracker(uri, name).finished_run(chash)
+        return None if run is None else (run.info.run_id, run.info.run_name)
+
+
+_FINISHED_SQL = """
+SELECT r.run_uuid, r.name FROM runs r
+JOIN experiments e ON e.experiment_id = r.experiment_id
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'config_hash' AND h.value = ?
+WHERE e.name = ? AND e.lifecycle_stage = 'active' AND r.lifecycle_stage = 'active'
+  AND r.status = 'FINISHED'
+  AND NOT EXISTS (SELECT 1 FROM tags p WHERE p.run_uuid = r.run_uuid
+                  AND p.key = 'mlflow.parentRunId')
+ORDER BY r.start_time DESC LIMIT 1
+"""
+
+
+def _finished_in_sqlite(uri: str, experiment: str, chash: str) -> tuple[str, str] | None:
+    """The same look-up as `Tracker.finished_run`, read-only, straight from MLflow's sqlite
+    tables. Raises LookupError whenever it cannot answer, so the caller asks MLflow."""
+    import sqlite3
+
+    if not uri.startswith("sqlite:///"):
+        raise LookupError(uri)
+    path = Path(uri.removeprefix("sqlite:///"))
+    if not path.is_file():
+        raise LookupError(uri)
+    try:
+        con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30)
+        try:
+            if not con.execute(
+                "SELECT 1 FROM experiments WHERE name = ?", (experiment,)
+            ).fetchone():
+                raise LookupError(experiment)  # MLflow creates it
+            row = con.execute(_FINISHED_SQL, (chash, experiment)).fetchone()
+        finally:
+            con.close()
+    except sqlite3.Error as err:
+        raise LookupError(str(err)) from None
+    return None if row is None else (row[0], row[1])
+
+
+def experiment_exists(uri: str, name: str) -> bool:
+    """Whether a local sqlite store already holds the experiment (without importing MLflow)."""
+    import sqlite3
+
+    path = Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
+    if path is None or not path.is_file():
+        return False
+    try:
+        con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30)
+        try:
+            row = con.execute(
+                "SELECT 1 FROM experiments WHERE name = ? AND lifecycle_stage = 'active'", (name,)
+            ).fetchone()
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return False
+    return row is not None
 
 
 def provenance_tags(cfg: DictConfig, roots: list[Path], git: dict, chash: str) -> dict[str, str]:
