@@ -30,7 +30,6 @@ class FoldResult:
     points: dict[str, dict[str, float]]
     predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
     training: TrainResult | None = None
-    extras: dict = field(default_factory=dict)
 
 
 def seed_everything(seed: int) -> None:
@@ -142,7 +141,6 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         }
         tracker.log_history(run_id, "val_loss_history", t.val_history)
         tracker.log_history(run_id, "train_loss", t.train_history)
-    values |= result.extras.get("metrics", {})
     tracker.log_metrics(run_id, values)
     c = tracker.client
     c.log_text(run_id, plots.curves_csv(result.curves), "curves.csv")

@@ -23,7 +23,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from .data.dataset import Sample
-from .models import EarlyFusion, LateProportional, MidFusion, TripNet
+from .models import EarlyFusion, MidFusion, TripNet
 
 ROLES = ("base", "final", "first", "shared")
 
@@ -151,7 +151,7 @@ def train(
 ) -> TrainResult:
     """Train in place for `train.iterations` steps of one frame each; the model ends holding
     the snapshot with the lowest validation loss (the last one when there is no val set)."""
-    if isinstance(model, nn.Module) and not any(p.requires_grad for p in model.parameters()):
+    if not any(p.requires_grad for p in model.parameters()):
         raise ValueError("the model has nothing to train")
     if not train_set:
         raise ValueError("no training frames")
@@ -217,18 +217,3 @@ def predict(
                 prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
             out.append(np.clip(prob, 0.0, 1.0).astype(np.float32))
     return out
-
-
-def gates(model: LateProportional, samples: Sequence[Sample], cfg: DictConfig) -> np.ndarray:
-    """Late proportional fusion's colour-stream gate weight per pixel (input size)."""
-    device = resolve_device(cfg.train.device)
-    model.to(device).eval()
-    with torch.no_grad():
-        return np.stack(
-            [
-                model(*[x.unsqueeze(0).to(device) for x in s.inputs], return_gate=True)[1][0, 0]
-                .cpu()
-                .numpy()
-                for s in samples
-            ]
-        )
