@@ -83,6 +83,24 @@ def make_dataset(root: Path, frames=(3, 2, 2), hha=False) -> dict[str, list[dict
     return written
 
 
+def run_app(*args, env=None, **kw):
+    """`python -m trip_exp ARGS` from the project root, with extra environment variables."""
+    import os
+    import subprocess
+    import sys
+
+    from trip_exp.config import PROJECT_ROOT
+
+    return subprocess.run(
+        [sys.executable, "-m", "trip_exp", *args],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **(env or {})},
+        **kw,
+    )
+
+
 @pytest.fixture(autouse=True, scope="session")
 def private_mlflow_store(tmp_path_factory):
     """Runs the tests start (and their subprocesses) log to a store of their own, never the

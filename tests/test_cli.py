@@ -3,24 +3,12 @@
 from __future__ import annotations
 
 import itertools
-import os
-import subprocess
-import sys
 
 import pytest
+from conftest import run_app
 from hydra import compose, initialize_config_dir
 
-from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, check_approach, options
-
-
-def run_app(*overrides, env=None):
-    return subprocess.run(
-        [sys.executable, "-m", "trip_exp", *overrides],
-        capture_output=True,
-        text=True,
-        cwd=PROJECT_ROOT,
-        env={**os.environ, **(env or {})},
-    )
+from trip_exp.config import CONF_DIR, ConfigError, check_approach, options
 
 
 def test_help_lists_the_groups():

@@ -13,23 +13,13 @@ import urllib.request
 from types import SimpleNamespace
 
 import pytest
+from conftest import run_app as app
 from mlflow.tracking import MlflowClient
 
 from trip_exp.config import PROJECT_ROOT
 
 METRICS = ("precision", "recall", "f1", "trip_iou", "trip_obj_det")
 EXPERIMENT = "trip_exp-smoke-synthetic"
-
-
-def app(*args, env=None, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "trip_exp", *args],
-        capture_output=True,
-        text=True,
-        cwd=PROJECT_ROOT,
-        env={**os.environ, **(env or {})},
-        **kw,
-    )
 
 
 def runs_of(uri, level=None):

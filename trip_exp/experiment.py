@@ -121,12 +121,29 @@ def fold_hash(chash: str, fold: Fold) -> str:
     return hashlib.sha256(f"{chash}/{fold.name}".encode()).hexdigest()[:16]
 
 
-def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
+def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
+    """The max-F1 point's values (with its threshold) and the point at 0.5 as `<m>_at_0.5`."""
+    values = dict(points["max_f1"])
+    values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
+    return values
+
+
+def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
+    """`curves.csv` of `curves`, and the two figures of every curve set in `series`."""
     from . import plots
 
-    points = result.points
-    values = {m: v for m, v in points["max_f1"].items()}
-    values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
+    tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
+    for name, make in (
+        ("pr_curve.png", plots.precision_recall),
+        ("iou_vs_obj_det.png", plots.iou_vs_detection),
+    ):
+        fig = make(series, title=title)
+        tracker.client.log_figure(run_id, fig, name)
+        plots.close(fig)
+
+
+def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
+    values = point_metrics(result.points)
     values |= {
         "n_test": len(result.fold.test),
         "n_train": len(result.fold.train),
@@ -142,15 +159,8 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         tracker.log_history(run_id, "val_loss_history", t.val_history)
         tracker.log_history(run_id, "train_loss", t.train_history)
     tracker.log_metrics(run_id, values)
-    c = tracker.client
-    c.log_text(run_id, plots.curves_csv(result.curves), "curves.csv")
-    for name, make in (
-        ("pr_curve.png", plots.precision_recall),
-        ("iou_vs_obj_det.png", plots.iou_vs_detection),
-    ):
-        fig = make({result.fold.name: result.curves}, title=f"test {result.fold.name}")
-        c.log_figure(run_id, fig, name)
-        plots.close(fig)
+    name = result.fold.name
+    log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
     from .tracking import temp_dir
 
     with temp_dir() as tmp:
@@ -254,7 +264,6 @@ def show_plan(cfg: DictConfig, root, folds) -> None:
 
 def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome:
     """One approach over its folds, logged as an approach run with one child per fold."""
-    from . import plots
     from .metrics import average
     from .tracking import (
         Tracker,
@@ -308,25 +317,15 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
             print(f"{desc}: max F1 {100 * f1:.1f}%")
         mean = average([r.curves for r in results])
         outcome.points = operating_points(mean)
-        values = dict(outcome.points["max_f1"])
-        values |= {
-            f"{m}_at_0.5": v for m, v in outcome.points["at_0.5"].items() if m != "threshold"
-        }
+        values = point_metrics(outcome.points)
         if overlay_val is not None:
             values["val_loss"] = overlay_val
         else:
             values["val_loss"] = float(np.mean([r.training.best_val_loss for r in results]))
         values |= {f"f1.{r.fold.name}": r.points["max_f1"]["f1"] for r in results}
         tracker.log_metrics(run_id, values)
-        tracker.client.log_text(run_id, plots.curves_csv(mean), "curves.csv")
         series = {r.fold.name: r.curves for r in results} | {"mean": mean}
-        for fname, make in (
-            ("pr_curve.png", plots.precision_recall),
-            ("iou_vs_obj_det.png", plots.iou_vs_detection),
-        ):
-            fig = make(series, title=name)
-            tracker.client.log_figure(run_id, fig, fname)
-            plots.close(fig)
+        log_curves(tracker, run_id, mean, series, name)
         outcome.folds = [(r.fold.name, r.points["max_f1"]) for r in results]
     outcome.status = "FINISHED"
     return outcome

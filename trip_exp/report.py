@@ -367,12 +367,6 @@ def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = N
     return rows
 
 
-def default_uri() -> str:
-    import os
-
-    return os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m trip_exp.report",
@@ -393,6 +387,8 @@ def main(argv: list[str] | None = None) -> int:
         help="only the runs named in these DVC receipts (results/runs)",
     )
     args = parser.parse_args(argv)
+    from .tracking import default_uri
+
     uri = args.tracking_uri or default_uri()
     try:
         rows = write_report(uri, args.experiment, args.out, args.receipts)

@@ -51,10 +51,14 @@ def sigterm_as_killed() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def default_uri() -> str:
+    """$MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db."""
+    return os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+
+
 def tracking_uri(cfg: DictConfig) -> str:
-    """`tracking.uri`, else $MLFLOW_TRACKING_URI, else sqlite:///<project root>/mlflow.db."""
-    uri = cfg.tracking.get("uri") or os.environ.get("MLFLOW_TRACKING_URI")
-    return uri if uri else f"sqlite:///{PROJECT_ROOT / 'mlflow.db'}"
+    """`tracking.uri`, else `default_uri()`."""
+    return cfg.tracking.get("uri") or default_uri()
 
 
 _CLIENTS: dict = {}
@@ -318,9 +322,9 @@ ORDER BY r.start_time DESC LIMIT 1
 """
 
 
-def _finished_in_sqlite(uri: str, experiment: str, chash: str) -> tuple[str, str] | None:
-    """The same look-up as `Tracker.finished_run`, read-only, straight from MLflow's sqlite
-    tables. Raises LookupError whenever it cannot answer, so the caller asks MLflow."""
+def _read_store(uri: str, sql: str, args: tuple) -> list[tuple]:
+    """Rows of a read-only query on a local sqlite store; LookupError when there is none or
+    it cannot be read (not sqlite, no file yet, another schema)."""
     import sqlite3
 
     if not uri.startswith("sqlite:///"):
@@ -331,36 +335,29 @@ def _finished_in_sqlite(uri: str, experiment: str, chash: str) -> tuple[str, str
     try:
         con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30)
         try:
-            if not con.execute(
-                "SELECT 1 FROM experiments WHERE name = ?", (experiment,)
-            ).fetchone():
-                raise LookupError(experiment)  # MLflow creates it
-            row = con.execute(_FINISHED_SQL, (chash, experiment)).fetchone()
+            return con.execute(sql, args).fetchall()
         finally:
             con.close()
     except sqlite3.Error as err:
         raise LookupError(str(err)) from None
-    return None if row is None else (row[0], row[1])
 
 
 def experiment_exists(uri: str, name: str) -> bool:
     """Whether a local sqlite store already holds the experiment (without importing MLflow)."""
-    import sqlite3
-
-    path = Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
-    if path is None or not path.is_file():
-        return False
+    sql = "SELECT 1 FROM experiments WHERE name = ? AND lifecycle_stage = 'active'"
     try:
-        con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30)
-        try:
-            row = con.execute(
-                "SELECT 1 FROM experiments WHERE name = ? AND lifecycle_stage = 'active'", (name,)
-            ).fetchone()
-        finally:
-            con.close()
-    except sqlite3.Error:
+        return bool(_read_store(uri, sql, (name,)))
+    except LookupError:
         return False
-    return row is not None
+
+
+def _finished_in_sqlite(uri: str, experiment: str, chash: str) -> tuple[str, str] | None:
+    """The same look-up as `Tracker.finished_run`, read-only, straight from MLflow's sqlite
+    tables. Raises LookupError whenever it cannot answer, so the caller asks MLflow."""
+    if not experiment_exists(uri, experiment):
+        raise LookupError(experiment)  # MLflow creates it
+    rows = _read_store(uri, _FINISHED_SQL, (chash, experiment))
+    return rows[0] if rows else None
 
 
 def provenance_tags(cfg: DictConfig, roots: list[Path], git: dict, chash: str) -> dict[str, str]:
