@@ -1,8 +1,9 @@
-# data -> hha -> experiments (Table I's approaches with the paper's grid, Table II) -> report.
+# data -> hha -> pretrain (rgb, hha, d) -> experiments (Table I's approaches, Table II) -> report.
 # `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
 # runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
 # (results/runs/*.json), which is what the report reads. Finished runs with the same config
-# hash are reused (resume), so a rerun stage only trains what is new.
+# hash are reused (resume), so a rerun stage only trains what is new. Each stage depends on
+# the code that can change its output, and no more (tests/test_pipeline.py checks the lists).
 vars:
   - data: data/twin
     hha: data/hha
@@ -24,22 +25,57 @@ stages:
       - trip_exp/data/hha.py
     outs:
       - ${hha}
+  pretrain:
+    cmd: >-
+      python -m trip_exp.pretrain -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
+      tracking.experiment=dvc-pretrain-${profile} ${launch}
+    deps:
+      - trip_exp/pretrain.py
+      - trip_exp/data/synthetic.py
+      - trip_exp/data/hha.py
+      - trip_exp/data/dataset.py
+      - trip_exp/data/layout.py
+      - trip_exp/models
+      - trip_exp/train.py
+      - conf/pretrain.yaml
+      - conf/model/fcn32s_vgg16.yaml
+      - conf/profile/${profile}.yaml
+    params:
+      - profile
+    outs:
+      - data/pretrained:
+          cache: false
   single:
     foreach: ${single}
     do:
       cmd: >-
-        python -m trip_exp +sweep=${item.sweep} fusion=none ${item.overrides} profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        python -m trip_exp +sweep=${item.sweep} fusion=none ${item.overrides} profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile}
         receipt=results/runs/${key}.json ${launch}
       deps: &experiment_deps
         - ${data}
         - ${hha}
-        - trip_exp
+        - data/pretrained
+        - trip_exp/__main__.py
+        - trip_exp/config.py
+        - trip_exp/callbacks.py
+        - trip_exp/experiment.py
+        - trip_exp/train.py
+        - trip_exp/metrics.py
+        - trip_exp/tracking.py
+        - trip_exp/data/__init__.py
+        - trip_exp/data/layout.py
+        - trip_exp/data/folds.py
+        - trip_exp/data/dataset.py
+        - trip_exp/models
         - conf
         - sweeps
       params:
         - profile
         - seed
+        - grid
+        - weights
         - single.${key}
       outs:
         - results/runs/${key}.json:
@@ -48,13 +84,16 @@ stages:
     foreach: ${fused}
     do:
       cmd: >-
-        python -m trip_exp +sweep=${item.sweep} ${item.overrides} profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        python -m trip_exp +sweep=${item.sweep} ${item.overrides} profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile}
         receipt=results/runs/${key}.json ${launch}
       deps: *experiment_deps
       params:
         - profile
         - seed
+        - grid
+        - weights
         - fused.${key}
       outs:
         - results/runs/${key}.json:
@@ -64,12 +103,25 @@ stages:
     do:
       cmd: >-
         python -m trip_exp +sweep=${item.sweep} fusion=late_overlay modality=${item.modality}
-        profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+        profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
       deps:
         - ${data}
         - ${hha}
-        - trip_exp
+        - data/pretrained
+        - trip_exp/__main__.py
+        - trip_exp/config.py
+        - trip_exp/callbacks.py
+        - trip_exp/experiment.py
+        - trip_exp/train.py
+        - trip_exp/metrics.py
+        - trip_exp/tracking.py
+        - trip_exp/data/__init__.py
+        - trip_exp/data/layout.py
+        - trip_exp/data/folds.py
+        - trip_exp/data/dataset.py
+        - trip_exp/models
         - conf
         - sweeps
         - results/runs/none_rgb.json
@@ -77,6 +129,8 @@ stages:
       params:
         - profile
         - seed
+        - grid
+        - weights
         - overlay.${key}
       outs:
         - results/runs/${key}.json:
@@ -85,11 +139,13 @@ stages:
     cmd: >-
       python -m trip_exp +sweep=${table2.sweep}
       profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+      model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
       tracking.experiment=dvc-${profile} receipt=results/runs/table2.json ${launch}
     deps: *experiment_deps
     params:
       - profile
       - seed
+      - weights
       - table2
     outs:
       - results/runs/table2.json:

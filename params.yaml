@@ -2,10 +2,18 @@
 # conf/ and the code are dependencies, since `dvc repro` does not recompose Hydra configs.
 profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (laptop), paper (GPU)
 seed: 0
+# Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job
+# per approach), or `paper`: the paper's grid (FACTS §5; the report keeps, per approach, the
+# point with the lowest mean validation loss).
+grid: default
+# Where every stream starts (FACTS §4): the twin-pretrained nets of the pretrain stage, the
+# stand-in for NYUDv2's (depth streams from `d` as the cpu profile's model.depth_from says).
+# For profile=paper point rgb and hha at your NYUDv2 FCN-32s files.
+weights: {rgb: data/pretrained/rgb.pt, hha: data/pretrained/hha.pt, d: data/pretrained/d.pt}
 # How each stage's multirun is launched (not part of any result).
 launch: hydra/launcher=joblib hydra.launcher.n_jobs=2 train.threads=1
-# Table I: each approach's sweep (the paper's grid; `single` runs its default point only)
-# and its overrides. The report keeps, per approach, the point with the lowest val loss.
+# Table I: each approach's sweep (its grid file; `grid` above says how much of it runs) and
+# its overrides.
 single:
   none_rgb: {sweep: grid_none, overrides: modality=rgb}
   none_d: {sweep: grid_none, overrides: modality=d}

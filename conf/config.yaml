@@ -14,6 +14,7 @@ defaults:
 seed: 0
 resume: true        # skip an approach already FINISHED with the same config hash
 dry_run: false      # print what would run (approach, hyperparameters) and stop
+grid: paper         # sweeps/grid_*: paper (the paper's grid) | default (the approach's default point only)
 receipt: null       # multirun: write this JSON of the jobs' runs when all finished (dvc.yaml)
 
 train:

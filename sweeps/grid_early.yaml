@@ -1,11 +1,17 @@
 # @package _global_
 # Early fusion's grid (FACTS §5): 2 rates x first-layer multiplier {4, 10}, final fixed at 5.
 #   python -m trip_exp +sweep=grid_early modality=d|hha
+#   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
       fusion: early
-      optimiser.lr_choice: high,low
-      optimiser.first_lr_mult: 4,10
-      optimiser.final_lr_mult: 5
+      optimiser.lr_choice: ${oc.select:grids.${grid}.lr_choice,${optimiser.lr_choice}}
+      optimiser.first_lr_mult: ${oc.select:grids.${grid}.first_lr_mult,${optimiser.first_lr_mult}}
+      optimiser.final_lr_mult: ${oc.select:grids.${grid}.final_lr_mult,${optimiser.final_lr_mult}}
+grids:
+  paper:
+    lr_choice: "high,low"
+    first_lr_mult: "4,10"
+    final_lr_mult: "5"

@@ -2,10 +2,15 @@
 # Late overlay's grid: the grid of the two single-modality nets it combines (each point reads,
 # or first runs, fusion=none for colour and for the modality with the same hyperparameters).
 #   python -m trip_exp +sweep=grid_late_overlay modality=d|hha
+#   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
       fusion: late_overlay
-      optimiser.lr_choice: high,low
-      optimiser.final_lr_mult: 5,10
+      optimiser.lr_choice: ${oc.select:grids.${grid}.lr_choice,${optimiser.lr_choice}}
+      optimiser.final_lr_mult: ${oc.select:grids.${grid}.final_lr_mult,${optimiser.final_lr_mult}}
+grids:
+  paper:
+    lr_choice: "high,low"
+    final_lr_mult: "5,10"

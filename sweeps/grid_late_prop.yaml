@@ -1,10 +1,15 @@
 # @package _global_
 # Late proportional fusion's grid (FACTS §5): 2 rates x 2 final-layer multipliers.
 #   python -m trip_exp +sweep=grid_late_prop modality=d|hha
+#   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
       fusion: late_prop
-      optimiser.lr_choice: high,low
-      optimiser.final_lr_mult: 5,10
+      optimiser.lr_choice: ${oc.select:grids.${grid}.lr_choice,${optimiser.lr_choice}}
+      optimiser.final_lr_mult: ${oc.select:grids.${grid}.final_lr_mult,${optimiser.final_lr_mult}}
+grids:
+  paper:
+    lr_choice: "high,low"
+    final_lr_mult: "5,10"

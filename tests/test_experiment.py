@@ -168,6 +168,7 @@ def test_a_failing_job_is_failed_and_the_sweep_goes_on(tmp_path, cache):
         "modality=rgb",
         f"model.weights.rgb={missing},null",
         "profile=smoke",
+        "model.init=weights",
         "train.iterations=2",
         f"tracking.uri={uri}",
         f"hydra.sweep.dir={tmp_path}/multirun",

@@ -36,7 +36,7 @@ WIDTH = 1 / 32
 
 def composed(*overrides):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("config", ["profile=smoke", *overrides])
+        return compose("config", ["profile=smoke", "model.init=msra", *overrides])
 
 
 @pytest.mark.parametrize(("fusion", "modality"), APPROACHES)

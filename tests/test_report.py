@@ -166,10 +166,7 @@ def smoke_params(repo, grid: bool):
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["profile"] = "smoke"
     params["launch"] = "hydra/launcher=basic"  # no worker start-up per stage: quicker here
-    if not grid:
-        for group in ("single", "fused", "overlay"):
-            for item in params[group].values():
-                item["sweep"] = "single"
+    params["grid"] = "paper" if grid else "default"
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
 
 

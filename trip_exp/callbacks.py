@@ -48,3 +48,13 @@ def write_receipt(path: Path, statuses: list[dict]) -> None:
     runs = sorted(j["run_id"] for j in jobs)
     tmp.write_text(json.dumps({"runs": runs, "jobs": jobs}, indent=1, sort_keys=True) + "\n")
     tmp.replace(path)
+
+
+class StoreCallback(Callback):
+    """`python -m trip_exp.pretrain -m ...`: the store and the pretraining experiment first."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from .pretrain import experiment_name
+        from .tracking import ensure_experiment, tracking_uri
+
+        ensure_experiment(tracking_uri(config), experiment_name(config))

@@ -18,8 +18,8 @@ from .data import data_root, discover, iter_frames, make_folds
 from .data.dataset import Sample, make_samples, stream_modalities
 from .data.folds import Fold
 from .data.layout import drop_frames
-from .metrics import Scores, object_pixels, operating_points
-from .models import build_model
+from .metrics import METRICS, Scores, object_pixels, operating_points
+from .models import build_model, start_weights
 from .train import TrainResult, predict, train
 
 
@@ -30,6 +30,7 @@ class FoldResult:
     points: dict[str, dict[str, float]]
     predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
     training: TrainResult | None = None
+    trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
 
 
 def seed_everything(seed: int) -> None:
@@ -49,9 +50,7 @@ def load(cfg: DictConfig):
     sequences = drop_frames(sequences, {(f.files.sequence, f.files.index) for f in frames})
     folds = make_folds(sequences, cfg.folds.test, cfg.folds.val_fraction, int(cfg.seed))
     size = (int(cfg.profile.input.height), int(cfg.profile.input.width))
-    samples = make_samples(
-        frames, modalities, size, cfg.data.hha_folder, float(cfg.profile.input_scale)
-    )
+    samples = make_samples(frames, modalities, size, cfg.data.hha_folder, cfg.profile.normalise)
     for s in samples.values():  # scored in every run: keep indices, not masks
         s.objects = object_pixels(s.objects)
     return root, folds, samples
@@ -62,6 +61,13 @@ def score(samples: list[Sample], predictions: list[np.ndarray]) -> Scores:
     for s, prob in zip(samples, predictions, strict=True):
         scores.add(prob, s.labels, s.objects)
     return scores
+
+
+def trivial(samples: list[Sample]) -> dict[str, float]:
+    """The everything-is-trip predictor on these frames: the floor every number is read
+    against (precision = the trip-pixel fraction, recall and object detection 1)."""
+    ones = [np.ones(s.shape, np.float32) for s in samples]
+    return operating_points(score(samples, ones).curves())["at_0.5"]
 
 
 def run_fold(
@@ -82,6 +88,7 @@ def run_fold(
         points=operating_points(curves),
         predictions={s.key: p for s, p in zip(test_set, probs, strict=True)},
         training=result,
+        trivial=trivial(test_set),
     )
 
 
@@ -144,6 +151,7 @@ def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
 
 def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
     values = point_metrics(result.points)
+    values |= {f"trivial_{m}": v for m, v in result.trivial.items() if m != "threshold"}
     values |= {
         "n_test": len(result.fold.test),
         "n_train": len(result.fold.train),
@@ -205,6 +213,7 @@ def overlay_fold(cfg, tracker, fold: Fold, samples: dict, sources: dict[str, str
         curves,
         operating_points(curves),
         {s.key: p for s, p in zip(test_set, probs, strict=True)},
+        trivial=trivial(test_set),
     )
 
 
@@ -251,6 +260,18 @@ def overlay_sources(cfg, tracker, overrides, progress) -> tuple[dict[str, dict],
     return found, float(np.mean(val_losses))
 
 
+def weight_tags(weights: dict) -> dict[str, str]:
+    """Which checkpoint each stream source started from, and its content digest."""
+    from .tracking import file_digest
+
+    tags = {}
+    for source, path in weights.items():
+        if path and Path(path).is_file():  # a missing file is the model's error to name
+            tags[f"weights.{source}"] = str(path)
+            tags[f"weights_digest.{source}"] = file_digest(Path(path))
+    return tags
+
+
 def show_plan(cfg: DictConfig, root, folds) -> None:
     print(
         f"approach fusion={cfg.fusion.name} modality={cfg.modality.name} model={cfg.model.name}"
@@ -284,10 +305,12 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         if done is not None:
             print(f"{name}: already finished as run {done.info.run_id} (resume=false reruns it)")
             return ApproachOutcome("SKIPPED", done.info.run_id)
+    weights = {} if cfg.fusion.name == "late_overlay" else start_weights(cfg)
     root, folds, samples = load(cfg)
     show_plan(cfg, root, folds)
     roots = [root] + ([Path(cfg.data.hha_root)] if cfg.data.get("hha_root") else [])
     tags = provenance_tags(cfg, roots, git := git_state(), chash) | {"level": "approach"}
+    tags |= weight_tags(weights)
     outcome = ApproachOutcome("RUNNING")
     with sigterm_as_killed(), tracker.run(name, tags) as run_id:
         outcome.run_id = run_id
@@ -323,6 +346,9 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         else:
             values["val_loss"] = float(np.mean([r.training.best_val_loss for r in results]))
         values |= {f"f1.{r.fold.name}": r.points["max_f1"]["f1"] for r in results}
+        values |= {  # the fold average, like every Table I number
+            f"trivial_{m}": float(np.mean([r.trivial[m] for r in results])) for m in METRICS
+        }
         tracker.log_metrics(run_id, values)
         series = {r.fold.name: r.curves for r in results} | {"mean": mean}
         log_curves(tracker, run_id, mean, series, name)

@@ -47,8 +47,17 @@ LABELS = {
 }
 
 
-def precision_recall(series: dict[str, Curves], title: str = "Precision-recall") -> Figure:
-    return _curve_figure(series, "recall", "precision", title, "upper right")
+def precision_recall(
+    series: dict[str, Curves], title: str = "Precision-recall", trivial: float | None = None
+) -> Figure:
+    """`trivial`: the everything-is-trip predictor's precision (a fraction), drawn as the
+    line every curve should stand above."""
+    fig = _curve_figure(series, "recall", "precision", title, "upper right")
+    if trivial is not None:
+        ax = fig.axes[0]
+        ax.axhline(100 * trivial, color="0.4", ls="--", lw=1, label="everything trip")
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
 
 
 def iou_vs_detection(series: dict[str, Curves], title: str = "Trip IoU vs object detection"):

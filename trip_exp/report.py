@@ -148,6 +148,18 @@ def cell_md(row: Row, m: str, best: dict) -> str:
     return f"{text} / {row.paper[m]:.1f} ({ours - row.paper[m]:+.1f})"
 
 
+def trivial_values(rows: list[Row]) -> dict[str, float] | None:
+    """The everything-is-trip predictor on the table's test floors (percent), as the runs
+    logged it: the same folds for every row, so any selected run's values serve."""
+    for r in rows:
+        if r.run is not None and all(f"trivial_{m}" in r.run.data.metrics for m in METRICS):
+            return {m: 100 * r.run.data.metrics[f"trivial_{m}"] for m in METRICS}
+    return None
+
+
+TRIVIAL_LABEL = ("Trivial", "everything trip")
+
+
 def markdown(rows: list[Row], title: str, header: str) -> str:
     best = best_values(rows)
     lines = [f"### {title}", "", header, ""]
@@ -158,6 +170,10 @@ def markdown(rows: list[Row], title: str, header: str) -> str:
         run = f"`{r.run.info.run_name}` {r.run.info.run_id[:8]}" if r.run else "no finished run"
         cells = " | ".join(cell_md(r, m, best) for m in METRICS)
         lines.append(f"| {fusion} | {modality} | {cells} | {run} |")
+    floor = trivial_values(rows)
+    if floor is not None:
+        cells = " | ".join(f"{floor[m]:.1f}" for m in METRICS)
+        lines.append(f"| {TRIVIAL_LABEL[0]} | {TRIVIAL_LABEL[1]} | {cells} | baseline |")
     return "\n".join(lines) + "\n"
 
 
@@ -195,6 +211,10 @@ def latex(rows: list[Row], caption: str, label: str) -> str:
         cells = " & ".join(cell_tex(r, m, best) for m in METRICS)
         out.append(f"{shown} & {modality} & {cells} \\\\")
         previous = fusion
+    floor = trivial_values(rows)
+    if floor is not None:
+        cells = " & ".join(f"{floor[m]:.1f}" for m in METRICS)
+        out += ["\\midrule", f"{TRIVIAL_LABEL[0]} & {TRIVIAL_LABEL[1]} & {cells} \\\\"]
     out += ["\\bottomrule", "\\end{tabular}", f"\\label{{{label}}}", "\\end{table}", ""]
     return "\n".join(out)
 
@@ -222,6 +242,12 @@ def csv_text(rows: list[Row]) -> str:
             r.run.info.run_name if r.run else "",
         ]
         lines.append(",".join(vals))
+    floor = trivial_values(rows)
+    if floor is not None:
+        vals = [rows[0].table, "trivial", "all_trip"]
+        for m in METRICS:
+            vals += [f"{floor[m]:.2f}", "", ""]
+        lines.append(",".join(vals + ["", "", "", "", ""]))
     return "\n".join(lines) + "\n"
 
 
@@ -263,10 +289,14 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
             "Trip IoU vs trip object detection, fusion (Table I)",
         ),
     ]
+    floor = trivial_values([r for r in rows if r.table == "I"])
     for name, make, sel, title in specs:
         if not sel:
             continue
-        fig = make(named(sel), title=title)
+        extra = {}
+        if make is plots.precision_recall and floor is not None:
+            extra["trivial"] = floor["precision"] / 100
+        fig = make(named(sel), title=title, **extra)
         for ext in ("png", "pdf"):
             fig.savefig(out / f"{name}.{ext}")
             made.append(out / f"{name}.{ext}")
@@ -351,6 +381,10 @@ def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = N
                 comments="",
                 fmt="%.6g",
             )
+        for key, table in (("table1", t1), ("table2", t2)):
+            floor = trivial_values(table)
+            if floor is not None:
+                metrics[key]["trivial"] = {m: round(v, 2) for m, v in floor.items()}
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
         made = figures(curves, rows, tmp)
         for r in rows:  # the figures also go to the runs they show

@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from .config import PROJECT_ROOT
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
-UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra")
+UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra", "grid", "grids")
 # Ditto inside `train`: the device and autocast choice do not change the experiment.
 UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
@@ -190,6 +190,11 @@ def data_digest(root: Path) -> str:
     except OSError:  # a read-only project still gets its digest
         pass
     return digest
+
+
+def file_digest(path: Path) -> str:
+    """sha256 of one file (a checkpoint), 16 hex digits."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def library_versions() -> dict[str, str]:

@@ -20,10 +20,10 @@ import torch
 import torch.nn.functional as F
 from omegaconf import DictConfig
 from torch import nn
-from tqdm.auto import tqdm
 
 from .data.dataset import Sample
 from .models import EarlyFusion, MidFusion, TripNet
+from .progress import bar as progress_bar
 
 ROLES = ("base", "final", "first", "shared")
 
@@ -167,8 +167,7 @@ def train(
     best_state = None
     start = time.perf_counter()
     queue: list[int] = []
-    # disable=None: no bar when stderr is not a terminal (logs, CI), one line per fold instead
-    bar = tqdm(range(1, iterations + 1), desc=desc, disable=None if progress else True, leave=False)
+    bar = progress_bar(range(1, iterations + 1), desc=desc, show=progress, leave=False)
     for it in bar:
         if not queue:  # one pass over the training frames in a fresh random order
             queue = torch.randperm(len(train_set), generator=order).tolist()
@@ -210,7 +209,7 @@ def predict(
     model.to(device).eval()
     out = []
     with torch.no_grad(), autocast(device, bool(cfg.train.amp)):
-        for s in tqdm(samples, desc="predict", disable=not progress, leave=False):
+        for s in progress_bar(samples, desc="predict", show=progress, leave=False):
             prob = trip_probability(forward(model, s, device))[0].cpu().numpy()
             h, w = s.shape
             if prob.shape != (h, w):

@@ -3,8 +3,17 @@
 name: fcn32s_vgg16
 width: ${profile.width}
 dropout: 0.5
+# How the streams start: weights (the files below), twin (the twin-pretrained nets of the
+# profile, made on first use: python -m trip_exp.pretrain) or msra (noise, which the paper
+# never did). The profile chooses: cpu and smoke twin, paper weights.
+init: weights
+# Depth streams start from the HHA net (hha: the authors' code, conv1_1 averaged over its
+# three inputs) or from a depth net (d: model.weights.d, or the twin's depth net).
+depth_from: hha
 # Local NYUDv2 FCN-32s checkpoints (.caffemodel or a state dict with Caffe layer names):
-# colour streams start from `rgb`, depth and HHA streams from `hha`. null = msra noise.
+# colour streams start from `rgb`, HHA streams from `hha`, depth streams from `depth_from`.
+# null = msra noise.
 weights:
   rgb: null
   hha: null
+  d: null

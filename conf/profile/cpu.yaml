@@ -5,9 +5,20 @@ defaults:
 profile:
   name: cpu
   width: 0.0625   # model.width: channel scale of the nets
-  input_scale: 0.015625   # 1/64: unit-ish inputs for nets trained from noise
+  normalise: unit    # every modality at std ~1, as the twin-pretrained nets saw it
   input: {height: 135, width: 240}
   twin: {height: 270, width: 480, frames: [30, 32, 40, 16]}
+  # The twin-pretrained nets (python -m trip_exp.pretrain), the stand-in for NYUDv2's.
+  pretrain:
+    seed: 0
+    rooms: {train: 12, frames: 20, val: 3, val_frames: 10}
+    iterations: 2000
+    val_every: 200
+    lr: 1.0e-3
+model:
+  init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise
+  depth_from: d    # depth streams from the twin's depth net (from its HHA net they stay near
+                   # the everything-is-trip predictor; see README); hha: the authors' rule
 train:
   iterations: 150
   val_every: 25

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import OmegaConf
-from tqdm import tqdm
 
 from ..config import CONF_DIR, options
+from ..progress import bar as progress_bar
 from .hha import HHAError, write_hha
 from .layout import DataError, discover, iter_frames
 from .synthetic import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
@@ -41,9 +41,7 @@ def sequence_stats(root: Path, depth_unit_m: float, on_bad_frame: str) -> list[d
         for s in sequences
     }
     frames = iter_frames(sequences, depth_unit_m, on_bad_frame=on_bad_frame)
-    for frame in tqdm(
-        frames, total=total, desc="reading", unit="frame", file=sys.stderr, disable=None
-    ):
+    for frame in progress_bar(frames, total=total, desc="reading", unit="frame"):
         st = stats[frame.files.sequence]
         st["frames"] += 1
         st["objects"] += len(frame.objects)

@@ -1,9 +1,15 @@
-"""Frames as network inputs: each modality preprocessed as the Caffe NYUDv2 FCN nets expect
-(FACTS §4), resized to the profile's input size, held in memory for a whole approach.
+"""Frames as network inputs: each modality preprocessed as its pre-trained nets saw it,
+resized to the profile's input size, held in memory for a whole approach.
 
-colour: BGR, 0..255 minus the NYUDv2 colour mean. hha: the PNG's channels reversed (angle,
-height, disparity, as Caffe's loader reads them) minus the HHA mean. d: log(depth in mm)
-minus 7.844, 0 where there is no reading. Labels are kept at full size for scoring.
+Two normalisations (`profile.normalise`):
+- ``caffe``: the Caffe NYUDv2 FCN nets' preprocessing (FACTS §4), for the paper profile and
+  its NYUDv2 weights. colour: BGR, 0..255 minus the NYUDv2 colour mean; hha: the PNG's
+  channels reversed (angle, height, disparity, as Caffe's loader reads them) minus the HHA
+  mean; d: log(depth in mm) minus 7.844. The three modalities then differ in scale by ~100x.
+- ``unit``: the same, each modality divided by its spread (`SPREAD`) so every network input
+  has a standard deviation of about 1; what the twin-pretrained nets of the cpu and smoke
+  profiles (`trip_exp.pretrain`) are trained and fine-tuned on.
+Missing depth is 0 (the mean) in both. Labels are kept at full size for scoring.
 """
 
 from __future__ import annotations
@@ -20,6 +26,10 @@ from .layout import Frame
 COLOUR_MEAN_BGR = np.array([116.190, 97.203, 92.318], np.float32)
 HHA_MEAN = np.array([132.431, 94.076, 118.477], np.float32)  # angle, height, disparity
 LOG_DEPTH_MEAN = 7.844  # of log(depth in mm)
+# Standard deviation of each modality's Caffe-preprocessed values (all channels together),
+# rounded, measured on the twin (`tests/test_dataset.py` checks the result stays near 1).
+SPREAD = {"rgb": 40.0, "hha": 60.0, "d": 0.25}
+NORMALISATIONS = ("caffe", "unit")
 
 
 @dataclass
@@ -48,34 +58,48 @@ def _resize(image: np.ndarray, size: tuple[int, int], nearest: bool = False) -> 
     return cv2.resize(image, (w, h), interpolation=interp)
 
 
-def modality_input(
-    frame: Frame, modality: str, size: tuple[int, int], hha_folder: str, scale: float = 1.0
-):
-    """One stream's input, float32 C x h x w, multiplied by `scale` (1 for Caffe weights)."""
+def network_input(modality: str, image: np.ndarray, size, normalise: str = "caffe"):
+    """One stream's input, float32 C x h x w. ``image``: colour RGB uint8, HHA RGB uint8
+    (disparity, height, angle, as read from the PNG) or depth in metres (0 = no reading)."""
+    if normalise not in NORMALISATIONS:
+        raise ValueError(f"profile.normalise must be one of {NORMALISATIONS}, not {normalise!r}")
     if modality == "rgb":
-        x = _resize(frame.colour, size)[..., ::-1].astype(np.float32) - COLOUR_MEAN_BGR
+        x = _resize(image, size)[..., ::-1].astype(np.float32) - COLOUR_MEAN_BGR
     elif modality == "hha":
-        x = _resize(frame.hha[hha_folder], size)[..., ::-1].astype(np.float32) - HHA_MEAN
+        x = _resize(image, size)[..., ::-1].astype(np.float32) - HHA_MEAN
     elif modality == "d":
-        depth = _resize(frame.depth, size, nearest=True)  # no blending across holes
+        depth = _resize(image, size, nearest=True)  # no blending across holes
         x = np.zeros(depth.shape, np.float32)
         valid = depth > 0
         x[valid] = np.log(depth[valid] * 1000.0) - LOG_DEPTH_MEAN
         x = x[..., None]
     else:
         raise ValueError(f"unknown modality {modality!r}; choose from rgb, d, hha")
-    if scale != 1.0:
-        x = x * np.float32(scale)
+    if normalise == "unit":
+        x = x / np.float32(SPREAD[modality])
     return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
 
 
+def modality_image(frame: Frame, modality: str, hha_folder: str) -> np.ndarray:
+    if modality == "rgb":
+        return frame.colour
+    if modality == "hha":
+        return frame.hha[hha_folder]
+    if modality == "d":
+        return frame.depth
+    raise ValueError(f"unknown modality {modality!r}; choose from rgb, d, hha")
+
+
 def make_sample(
-    frame: Frame, modalities: list[str], size, hha_folder: str = "HHA_2", scale: float = 1.0
+    frame: Frame, modalities: list[str], size, hha_folder: str = "HHA_2", normalise="caffe"
 ) -> Sample:
     return Sample(
         key=(frame.files.sequence, frame.files.index),
         stem=frame.files.stem,
-        inputs=[modality_input(frame, m, size, hha_folder, scale) for m in modalities],
+        inputs=[
+            network_input(m, modality_image(frame, m, hha_folder), size, normalise)
+            for m in modalities
+        ],
         target=torch.from_numpy(_resize(frame.labels, size, nearest=True).astype(np.int64)),
         labels=frame.labels,
         objects=frame.objects,
@@ -93,9 +117,9 @@ def make_samples(
     modalities: list[str],
     size,
     hha_folder: str = "HHA_2",
-    scale: float = 1.0,
+    normalise: str = "caffe",
 ) -> dict[tuple[str, str], Sample]:
     return {
-        (f.files.sequence, f.files.index): make_sample(f, modalities, size, hha_folder, scale)
+        (f.files.sequence, f.files.index): make_sample(f, modalities, size, hha_folder, normalise)
         for f in frames
     }

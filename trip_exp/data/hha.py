@@ -18,13 +18,12 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
+from ..progress import bar as progress_bar
 from .layout import DataError, discover, read_depth
 
 NORMAL_RADIUS = 3  # 7 x 7 window: the normals of the angle channel
@@ -285,15 +284,15 @@ def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1, out=
         (depth, outs, K, depth_unit_m)
         for depth, outs in stale_frames(Path(root), floor_limit_m, depth_unit_m, K, out)
     ]
-    bar = dict(total=len(tasks), desc="HHA", unit="frame", file=sys.stderr, disable=None)
+    bar = dict(total=len(tasks), desc="HHA", unit="frame")
     if jobs > 1 and len(tasks) > 1:
         import multiprocessing as mp
 
         with mp.get_context("spawn").Pool(jobs) as pool:
-            for _ in tqdm(pool.imap_unordered(encode_frame, tasks), **bar):
+            for _ in progress_bar(pool.imap_unordered(encode_frame, tasks), **bar):
                 pass
     else:
-        for task in tqdm(tasks, **bar):
+        for task in progress_bar(tasks, **bar):
             encode_frame(task)
     return len(tasks)
 

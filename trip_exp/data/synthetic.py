@@ -16,15 +16,14 @@ import io
 import json
 import os
 import shutil
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
 import scipy.io
-from tqdm import tqdm
 
+from ..progress import bar as progress_bar
 from .hha import hha_file, hha_folders, kinect2_matrix, prepare_folders, write_images
 from .layout import depth_from_units
 
@@ -999,14 +998,7 @@ def generate(
 
 
 def _bar(it, total: int, show: bool):
-    return tqdm(
-        it,
-        total=total,
-        desc="rendering the twin",
-        unit="frame",
-        file=sys.stderr,
-        disable=None if show else True,
-    )
+    return progress_bar(it, total=total, desc="rendering the twin", unit="frame", show=show)
 
 
 def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:

@@ -8,7 +8,7 @@ from torch import nn
 from .fusion import EarlyFusion, LateOverlay, LateProportional, MidFusion, mixdcnn, overlay
 from .tripnet import TripNet
 from .vgg_fcn import FCN32s
-from .weights import WeightsError, initialise
+from .weights import WeightsError, initialise, streams
 
 __all__ = [
     "EarlyFusion",
@@ -19,6 +19,7 @@ __all__ = [
     "TripNet",
     "WeightsError",
     "build_model",
+    "start_weights",
     "input_channels",
     "mixdcnn",
     "overlay",
@@ -31,8 +32,35 @@ def input_channels(cfg: DictConfig) -> list[int]:
     return [second] if cfg.fusion.name == "none" else [3, second]
 
 
+INITS = ("weights", "twin", "msra")
+
+
+def start_weights(cfg: DictConfig) -> dict:
+    """The checkpoint files the streams start from, by `model.init`: the files named in
+    `model.weights` (weights), the profile's twin-pretrained nets, made on first use (twin),
+    or none (msra)."""
+    init = cfg.model.get("init", "weights")
+    if cfg.model.name == "tripnet":  # AlexNet regions: no FCN checkpoint fits it
+        return {}
+    if init not in INITS:
+        raise ValueError(f"model.init must be one of {', '.join(INITS)}, not {init!r}")
+    files = {k: v for k, v in dict(cfg.model.get("weights") or {}).items() if v}
+    if files and init != "weights":
+        keys = ", ".join(f"model.weights.{k}" for k in files)
+        raise ValueError(
+            f"{keys} set, but model.init={init} does not read them: add model.init=weights"
+        )
+    if init == "msra":
+        return {}
+    if init == "twin":
+        from ..pretrain import ensure
+
+        return ensure(cfg)
+    return dict(cfg.model.weights or {})
+
+
 def build_model(cfg: DictConfig) -> nn.Module:
-    """The approach's network, initialised from `model.weights` or msra noise.
+    """The approach's network, initialised as `model.init` says (see `start_weights`).
 
     Seed torch before calling: random initialisation draws from its generator.
     """
@@ -55,5 +83,13 @@ def build_model(cfg: DictConfig) -> nn.Module:
         net = LateOverlay(modality, second, width, dropout, fusion.combine)
     else:
         raise ValueError(f"unknown fusion {fusion.name!r}")
-    initialise(net, m.weights, fusion.get("init"))
+    if modality == "d":  # depth streams: from the HHA net (the authors' code) or a depth net
+        depth_from = m.get("depth_from", "hha")
+        if depth_from not in ("hha", "d"):
+            raise ValueError(f"model.depth_from must be hha or d, not {depth_from!r}")
+        for _, stream in streams(net):
+            if stream.conv1_1.in_channels == 1:
+                stream.source = depth_from
+        net.second_source = depth_from
+    initialise(net, start_weights(cfg), fusion.get("init"))
     return net

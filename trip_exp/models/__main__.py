@@ -61,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         check_overrides(overrides)
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose("config", overrides)
+        if cfg.model.get("init") == "twin":  # the architecture needs no pretraining
+            cfg.model.init = "msra"
         print(json.dumps(summary(cfg, size)))
     except (ConfigError, WeightsError, HydraException, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -60,6 +60,7 @@ class Upscore(nn.ConvTranspose2d):
 
 class FCN32s(nn.Module):
     """One stream. `upto` truncates it for mid fusion: "pool5", "fc6" or "score" (whole net).
+    `n_classes` is 2 (trip, other) except for pretraining's indoor classes.
 
     Attributes are named as in the Caffe prototxt (`conv1_1` ... `fc7`, `score_fr`, `upscore`),
     so a state dict with Caffe layer names loads into it.
@@ -72,6 +73,7 @@ class FCN32s(nn.Module):
         dropout: float = 0.5,
         upto: str = "score",
         source: str = "rgb",
+        n_classes: int = N_CLASSES,
     ):
         super().__init__()
         if upto not in ("pool5", "fc6", "score"):
@@ -98,9 +100,9 @@ class FCN32s(nn.Module):
             self.fc7 = nn.Conv2d(fc, fc, 1)
             self.relu7 = nn.ReLU(inplace=True)
             self.drop7 = nn.Dropout(dropout)
-            self.score_fr = nn.Conv2d(fc, N_CLASSES, 1)
-            self.upscore = Upscore()
-            self.out_channels = N_CLASSES
+            self.score_fr = nn.Conv2d(fc, n_classes, 1)
+            self.upscore = Upscore(n_classes)
+            self.out_channels = n_classes
         msra_(self)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:

@@ -2,7 +2,9 @@
 
 A checkpoint is a PyTorch state dict with Caffe layer names (`conv1_1.weight`, `fc6.bias`)
 or a Caffe `.caffemodel`, whose protobuf wire format is decoded here (no Caffe needed).
-Colour streams come from `model.weights.rgb`, depth and HHA streams from `model.weights.hha`;
+Colour streams come from `model.weights.rgb`, HHA streams from `model.weights.hha`, depth
+streams from `model.weights.hha` too (the authors' code) or, with `model.depth_from=d`, from a
+depth net in `model.weights.d`;
 the 40-class score layer is never copied, so score layers (and mid fusion's shared layers)
 start fresh. Nothing is downloaded.
 
@@ -182,18 +184,17 @@ def _first_layer(model: EarlyFusion, colour: dict, hha: dict | None, mode: str):
     """
     w_rgb, b_rgb = colour["conv1_1.weight"], colour["conv1_1.bias"]
     extra = model.second_channels
+    key = f"model.weights.{getattr(model, 'second_source', 'hha')}"
     if mode == "caffe_mean":
         w_extra = w_rgb.mean(dim=1, keepdim=True).expand(-1, extra, -1, -1)
         bias = b_rgb
     else:
         if hha is None:
             raise WeightsError(
-                f"fusion.init={mode} takes the extra first-layer filters from the HHA net: "
-                "set model.weights.hha, or use fusion.init=caffe_mean"
+                f"fusion.init={mode} takes the extra first-layer filters from {key}: "
+                f"set {key}, or use fusion.init=caffe_mean"
             )
-        w_extra = hha["conv1_1.weight"]
-        if extra == 1:
-            w_extra = w_extra.mean(dim=1, keepdim=True)
+        w_extra = _adapt_first(hha["conv1_1.weight"], extra)
         bias = (b_rgb + hha["conv1_1.bias"]) / 2 if mode == "paper" else b_rgb
     return torch.cat([w_rgb, w_extra], dim=1), bias
 
@@ -207,9 +208,9 @@ def _adapt_first(weight: torch.Tensor, in_channels: int) -> torch.Tensor:
 def initialise(model: nn.Module, weights, early_init: str | None = None) -> list[str]:
     """Copy pre-trained layers into every stream; returns what was done, for the log."""
     files = {k: v for k, v in dict(weights or {}).items() if v}
-    unknown = set(files) - {"rgb", "hha"}
+    unknown = set(files) - {"rgb", "hha", "d"}
     if unknown:
-        raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: rgb, hha")
+        raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: rgb, hha, d")
     if not files:
         msg = "model.weights: no checkpoint configured, random initialisation (msra)"
         if not _said_msra:  # once per process, not once per fold
@@ -238,8 +239,9 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
         if isinstance(stream, EarlyFusion):
             if early_init not in EARLY_INIT:
                 raise WeightsError(f"fusion.init must be one of {EARLY_INIT}, not {early_init!r}")
+            second = loaded.get(getattr(stream, "second_source", "hha"))
             new["conv1_1.weight"], new["conv1_1.bias"] = _first_layer(
-                stream, source, loaded.get("hha"), early_init
+                stream, source, second, early_init
             )
         else:
             new["conv1_1.weight"] = _adapt_first(first, stream.conv1_1.in_channels)

@@ -1,0 +1,28 @@
+# python -m trip_exp.pretrain: the twin-pretrained FCN-32s of one modality (rgb or hha), the
+# CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
+defaults:
+  - _self_
+  - modality: rgb
+  - model: fcn32s_vgg16
+  - optimiser: adam    # unused: pretraining has its own Adam settings (profile.pretrain)
+  - profile: cpu
+  - tracking: local
+
+out: null       # where to write the weights (and a .json beside them)
+out_dir: null   # or: write <out_dir>/<modality>.pt; both null: the cache that model.init=twin reads
+
+train:
+  device: auto
+  amp: false
+  threads: null
+
+hydra:
+  callbacks:
+    store:  # parallel jobs must not create a fresh sqlite store at once
+      _target_: trip_exp.callbacks.StoreCallback
+  job:
+    name: pretrain
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-pretrain
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-pretrain

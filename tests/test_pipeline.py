@@ -1,0 +1,129 @@
+"""dvc.yaml's dependency lists: every module a stage's command runs is among the stage's deps
+(so a code change that can move a number reruns the stage), and the lists name files and
+folders that exist."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from trip_exp.config import PROJECT_ROOT
+
+DVC = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())
+# Imported, but cannot change what the stage writes: provenance and MLflow plumbing, figures
+# logged to MLflow runs (not to the stage's outputs), the package marker.
+NOT_RESULTS = {
+    "trip_exp/__init__.py",
+    "trip_exp/config.py",
+    "trip_exp/tracking.py",
+    "trip_exp/plots.py",
+}
+
+
+def stage_deps(name: str) -> list[str]:
+    stage = DVC["stages"][name]
+    return stage.get("do", stage)["deps"]
+
+
+def covered(module: str, deps: list[str]) -> bool:
+    return any(module == d or module.startswith(d.rstrip("/") + "/") for d in deps)
+
+
+def modules_used(code: str) -> set[str]:
+    """The trip_exp source files a snippet imports when run in a fresh interpreter."""
+    probe = (
+        code
+        + "\nimport sys, json\nfrom pathlib import Path\n"
+        + "root = Path(sys.modules['trip_exp'].__file__).parents[1]\n"
+        + "mods = [m for n, m in list(sys.modules.items()) if n.startswith('trip_exp')]\n"
+        + "print(json.dumps(sorted(str(Path(m.__file__).relative_to(root)) for m in mods "
+        + "if getattr(m, '__file__', None))))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, cwd=PROJECT_ROOT
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return set(json.loads(proc.stdout.strip().splitlines()[-1]))
+
+
+EXPERIMENT = """
+from hydra import compose, initialize_config_dir
+import trip_exp.__main__, trip_exp.callbacks
+from trip_exp.config import CONF_DIR
+from trip_exp.experiment import run
+with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    for over in (["fusion=late_prop", "modality=hha"], ["fusion=late_overlay", "modality=d"],
+                 ["model=tripnet", "folds=ground_floor"]):
+        cfg = compose("config", ["profile=smoke", *over, "model.init=weights",
+                                 "data.root={root}", "data.hha_root={hha}"])
+        run(cfg, progress=False)
+"""
+
+
+@pytest.fixture(scope="module")
+def used_by_experiments(tmp_path_factory):
+    """What an experiment stage's jobs import: on data made as the data and hha stages do."""
+    tmp = tmp_path_factory.mktemp("stage")
+    root, hha = tmp / "twin", tmp / "hha"
+    for args in (
+        ["synth", "--profile", "smoke", "--out", str(root), "--no-hha"],
+        ["hha", str(root), "--out", str(hha)],
+    ):
+        proc = subprocess.run(
+            [sys.executable, "-m", "trip_exp.data", *args],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 0, proc.stderr
+    return modules_used(EXPERIMENT.format(root=root, hha=hha))
+
+
+@pytest.mark.parametrize("stage", ["single", "fused", "overlay", "table2"])
+def test_experiment_stages_depend_on_every_module_they_run(stage, used_by_experiments):
+    used = used_by_experiments
+    deps = stage_deps(stage)
+    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
+    assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
+    assert not any(covered(m, deps) for m in ("trip_exp/report.py", "trip_exp/pretrain.py"))
+
+
+def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
+    used = modules_used(
+        f"""
+from hydra import compose, initialize_config_dir
+from trip_exp.config import CONF_DIR
+import trip_exp.callbacks
+from trip_exp.pretrain import pretrain
+with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    cfg = compose("pretrain", ["profile=smoke", "modality=hha"])
+pretrain(cfg, "hha", "{tmp_path}/hha.pt", progress=False)
+"""
+    )
+    deps = stage_deps("pretrain")
+    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
+    assert not missing, f"dvc.yaml stage pretrain runs {missing} but does not depend on them"
+
+
+def test_report_stage_depends_on_the_report_code():
+    used = modules_used("import trip_exp.report, trip_exp.plots, trip_exp.tracking")
+    deps = stage_deps("report")
+    missing = sorted(
+        m
+        for m in used - {"trip_exp/__init__.py", "trip_exp/config.py", "trip_exp/tracking.py"}
+        if not covered(m, deps)
+    )
+    assert not missing, f"dvc.yaml stage report runs {missing} but does not depend on them"
+
+
+def test_every_dependency_exists():
+    for name, stage in DVC["stages"].items():
+        for dep in stage.get("do", stage)["deps"]:
+            if "${" in dep or dep.startswith(("data/", "results/")):
+                continue  # made by an earlier stage
+            assert Path(PROJECT_ROOT, dep).exists(), f"stage {name}: no {dep}"

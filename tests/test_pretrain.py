@@ -1,0 +1,242 @@
+"""Pretraining (the twin's stand-in for the NYUDv2 nets), per-modality input normalisation,
+and fine-tuning from the pretrained nets."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from trip_exp import pretrain
+from trip_exp.config import CONF_DIR, PROJECT_ROOT, options
+from trip_exp.data import discover, iter_frames
+from trip_exp.data.dataset import (
+    COLOUR_MEAN_BGR,
+    HHA_MEAN,
+    LOG_DEPTH_MEAN,
+    modality_image,
+    network_input,
+)
+from trip_exp.data.synthetic import TwinSpec, generate
+from trip_exp.models import EarlyFusion, FCN32s, LateProportional, MidFusion, build_model
+from trip_exp.models.weights import streams
+
+
+def composed(*overrides, config="config"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config, list(overrides))
+
+
+@pytest.fixture(scope="module")
+def twin_frames(tmp_path_factory):
+    root = generate(
+        TwinSpec(seed=3, height=135, width=240, frames=(2, 2, 2, 2)),
+        tmp_path_factory.mktemp("twin") / "t",
+        progress=False,
+    )
+    return list(iter_frames(discover(root), 0.001, ["HHA_2"]))
+
+
+@pytest.mark.parametrize("profile", options("profile"))
+def test_every_modality_reaches_the_net_as_its_pretrained_net_saw_it(profile, twin_frames):
+    """unit profiles: std ~1 for every modality (the depth-scaling bug made depth 0.003);
+    the paper profile: exactly Caffe's NYUDv2 preprocessing."""
+    cfg = composed(f"profile={profile}")
+    size = (int(cfg.profile.input.height) // 2, int(cfg.profile.input.width) // 2)
+    for modality in ("rgb", "hha", "d"):
+        x = torch.stack(
+            [
+                network_input(
+                    modality, modality_image(f, modality, "HHA_2"), size, cfg.profile.normalise
+                )
+                for f in twin_frames
+            ]
+        )
+        if cfg.profile.normalise == "unit":
+            assert 0.5 < float(x.std()) < 2.0, (profile, modality, float(x.std()))
+        else:
+            first = twin_frames[0]
+            image = modality_image(first, modality, "HHA_2")
+            if modality == "rgb":
+                caffe = image[..., ::-1] - COLOUR_MEAN_BGR
+            elif modality == "hha":
+                caffe = image[..., ::-1] - HHA_MEAN
+            else:
+                logd = np.log(np.maximum(image, 1e-3) * 1000) - LOG_DEPTH_MEAN
+                caffe = np.where(image > 0, logd, 0)[..., None]
+            full = network_input(modality, image, first.shape, "caffe")
+            assert np.allclose(full.numpy().transpose(1, 2, 0), caffe, atol=1e-4), modality
+
+
+def test_room_classes_follow_the_scene():
+    frames = pretrain.render_rooms(seed=5, rooms=1, frames=2, height=60, width=96)
+    assert len(frames) == 2
+    for f in frames:
+        assert f["colour"].shape == (60, 96, 3) and f["hha"].shape == (60, 96, 3)
+        classes = set(np.unique(f["classes"]).tolist())
+        assert {0, 1} <= classes  # floor and walls are always in view
+        assert max(classes) < len(pretrain.CLASSES)
+    again = pretrain.render_rooms(seed=5, rooms=1, frames=2, height=60, width=96)
+    assert np.array_equal(again[1]["classes"], frames[1]["classes"])
+    other = pretrain.render_rooms(seed=6, rooms=1, frames=1, height=60, width=96)
+    assert not np.array_equal(other[0]["colour"], frames[0]["colour"])
+
+
+def test_rooms_are_not_the_table_i_floors():
+    """The pretraining rooms have seeds of their own: no frame equals a twin frame."""
+    frames = pretrain.render_rooms(seed=0, rooms=1, frames=1, height=60, width=96)
+    from trip_exp.data.synthetic import render_frame
+
+    colour = render_frame(TwinSpec(seed=0, height=60, width=96), 0, 0)[0]
+    assert not np.array_equal(colour, frames[0]["colour"])
+
+
+def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private_mlflow_store):
+    out = tmp_path / "hha.pt"
+    proc = subprocess.run(
+        [sys.executable, "-m", "trip_exp.pretrain", "modality=hha", "profile=smoke", f"out={out}"],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(out.with_suffix(".json").read_text())
+    assert record["classes"] == list(pretrain.CLASSES)
+    assert 0 <= record["val_miou"] <= 1 and record["spec"]["normalise"] == "unit"
+    state = torch.load(out, weights_only=True)
+    assert state["score_fr.weight"].shape[0] == len(pretrain.CLASSES)
+    from trip_exp.tracking import client_for, file_digest
+
+    client = client_for(private_mlflow_store)
+    exp = client.get_experiment_by_name("trip_exp-pretrain-smoke")
+    run = client.get_run(record["mlflow_run"])
+    assert run.info.experiment_id == exp.experiment_id
+    assert run.info.status == "FINISHED" and "val_miou" in run.data.metrics
+    assert record["sha256"] == file_digest(out)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "trip_exp.pretrain",
+            "profile=smoke",
+            "profile.pretrain.iterations=0",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+    )
+    assert bad.returncode == 2 and "profile.pretrain.iterations must be at least 1" in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def pretrained(tmp_path_factory):
+    """Both smoke nets, made in process into a private cache."""
+    import os
+
+    cache = tmp_path_factory.mktemp("cache")
+    old = os.environ.get("TRIP_EXP_DATA")
+    os.environ["TRIP_EXP_DATA"] = str(cache)
+    paths = pretrain.ensure(composed("profile=smoke", "fusion=late_prop", "modality=hha"), False)
+    paths |= pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=d"), False)
+    yield cache, paths
+    if old is None:
+        os.environ.pop("TRIP_EXP_DATA")
+    else:
+        os.environ["TRIP_EXP_DATA"] = old
+
+
+def test_twin_init_makes_once_then_reuses(pretrained):
+    cache, paths = pretrained
+    assert set(paths) == {"rgb", "hha", "d"}
+    stamps = {k: (cache / "pretrained").joinpath(p).stat().st_mtime for k, p in paths.items()}
+    again = pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=hha"))
+    assert again == {"hha": paths["hha"]}
+    assert (cache / "pretrained").joinpath(paths["hha"]).stat().st_mtime == stamps["hha"]
+    # Another pretraining setting is another net, never the cached one.
+    other = pretrain.cache_path(composed("profile=smoke", "profile.pretrain.iterations=7"), "hha")
+    assert str(other) != paths["hha"]
+
+
+APPROACHES = [
+    ("none", "rgb", "d"),
+    ("none", "d", "d"),
+    ("none", "d", "hha"),
+    ("none", "hha", "d"),
+    ("early", "d", "d"),
+    ("early", "d", "hha"),
+    ("early", "hha", "d"),
+    ("mid", "hha", "d"),
+    ("mid", "d", "d"),
+    ("late_prop", "d", "hha"),
+    ("late_prop", "hha", "d"),
+]
+
+
+@pytest.mark.parametrize(("fusion", "modality", "depth_from"), APPROACHES)
+def test_pretrained_weights_load_by_layer_name_into_every_approach(
+    pretrained, fusion, modality, depth_from
+):
+    """Colour, depth and HHA streams and early fusion's first layer, by Caffe layer name."""
+    _, paths = pretrained
+    nets = {k: torch.load(p, weights_only=True) for k, p in paths.items()}
+    torch.manual_seed(0)
+    over = [f"fusion={fusion}", f"modality={modality}", f"model.depth_from={depth_from}"]
+    model = build_model(composed("profile=smoke", *over))
+    second = nets[second_name(modality, depth_from)]
+    for _, stream in streams(model):
+        src = nets[stream.source]
+        for layer in ("conv1_2", "conv3_1", "conv5_3"):
+            assert torch.equal(getattr(stream, layer).weight, src[f"{layer}.weight"]), layer
+        w = stream.conv1_1.weight
+        if isinstance(stream, EarlyFusion):
+            extra = second["conv1_1.weight"]
+            extra = extra.mean(1, keepdim=True) if modality == "d" else extra
+            assert torch.equal(w[:, :3], nets["rgb"]["conv1_1.weight"])
+            assert torch.allclose(w[:, 3:], extra)
+        elif w.shape[1] == 1:  # depth: the depth net's, or the HHA net's averaged
+            assert src is second
+            assert torch.allclose(w, src["conv1_1.weight"].mean(1, keepdim=True))
+        else:
+            assert torch.equal(w, src["conv1_1.weight"])
+        if hasattr(stream, "fc7"):
+            assert torch.equal(stream.fc7.weight, src["fc7.weight"])
+        if hasattr(stream, "score_fr"):  # the 2-class score layer is new
+            assert stream.score_fr.weight.shape[0] == 2
+    if isinstance(model, MidFusion | LateProportional):
+        assert {s.source for _, s in streams(model)} == {"rgb", second_name(modality, depth_from)}
+
+
+def second_name(modality, depth_from):
+    return depth_from if modality == "d" else modality
+
+
+def test_msra_is_one_override_away(pretrained):
+    torch.manual_seed(0)
+    noise = build_model(composed("profile=smoke", "fusion=none", "modality=hha", "model.init=msra"))
+    _, paths = pretrained
+    hha = torch.load(paths["hha"], weights_only=True)
+    assert isinstance(noise, FCN32s)
+    assert not torch.equal(noise.conv3_1.weight, hha["conv3_1.weight"])
+    with pytest.raises(ValueError, match="model.init must be one of"):
+        build_model(composed("profile=smoke", "model.init=imagenet"))
+    with pytest.raises(ValueError, match="model.weights.rgb set, but model.init=twin"):
+        build_model(
+            composed("profile=smoke", "fusion=none", "modality=rgb", "model.weights.rgb=x.pt")
+        )
+
+
+def test_fine_tuning_from_pretrained_nets_is_deterministic(pretrained):
+    from trip_exp.experiment import load, run_fold
+
+    cfg = composed("profile=smoke", "fusion=early", "modality=hha")
+    _, folds, samples = load(cfg)
+    a = run_fold(cfg, folds[0], samples, progress=False)
+    b = run_fold(cfg, folds[0], samples, progress=False)
+    assert a.training.val_history == b.training.val_history
+    for key in a.predictions:
+        assert np.array_equal(a.predictions[key], b.predictions[key])
