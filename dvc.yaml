@@ -9,13 +9,13 @@ vars:
     hha: data/hha
 stages:
   data:
-    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${seed} --out ${data} --force --jobs 2 --no-hha
+    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs 2 --no-hha
     deps:
       - trip_exp/data/synthetic.py
       - conf/profile/${profile}.yaml
     params:
       - profile
-      - seed
+      - data_seed
     outs:
       - ${data}
   hha:
@@ -31,10 +31,8 @@ stages:
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - trip_exp/pretrain.py
-      - trip_exp/data/synthetic.py
-      - trip_exp/data/hha.py
-      - trip_exp/data/dataset.py
-      - trip_exp/data/layout.py
+      - trip_exp/callbacks.py
+      - trip_exp/data
       - trip_exp/models
       - trip_exp/train.py
       - conf/pretrain.yaml

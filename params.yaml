@@ -1,7 +1,8 @@
 # Parameters DVC tracks (dvc.yaml). `dvc repro` passes them to the commands as overrides;
 # conf/ and the code are dependencies, since `dvc repro` does not recompose Hydra configs.
 profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (laptop), paper (GPU)
-seed: 0
+seed: 0               # initialisation and frame order of the nets, and the validation split
+data_seed: 0          # the synthetic twin (data stage)
 # Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job
 # per approach), or `paper`: the paper's grid (FACTS §5; the report keeps, per approach, the
 # point with the lowest mean validation loss).

@@ -208,3 +208,28 @@ def test_evaluate_bad_predictions_name_the_file(tmp_path, damage, message):
     assert proc.returncode == 2
     assert message in proc.stderr and victim.name in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_per_frame_statistics_rebuild_any_resample_exactly():
+    from trip_exp.metrics import frame_stats, scores_of
+
+    rng = np.random.default_rng(4)
+    frames = []
+    for _ in range(5):
+        labels = (rng.random((9, 11)) < 0.2).astype(np.uint8)
+        mask = np.zeros((1, 9, 11), bool)
+        mask[0, 2:4, 3:6] = True
+        frames.append((rng.random((9, 11)).astype(np.float32), labels, mask))
+    singles = [Scores().add(p, lab, m) for p, lab, m in frames]
+    stats = frame_stats(singles)
+    whole = Scores()
+    for p, lab, m in frames:
+        whole.add(p, lab, m)
+    for key, value in whole.curves().items():
+        assert np.array_equal(scores_of(stats).curves()[key], value), key
+    resample = Scores()
+    for i in (0, 0, 3, 4, 4):  # frame 0 and 4 twice, 1 and 2 left out
+        resample.add(*frames[i])
+    weights = np.array([2, 0, 0, 1, 2])
+    for key, value in resample.curves().items():
+        assert np.array_equal(scores_of(stats, weights).curves()[key], value), key

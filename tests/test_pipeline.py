@@ -16,9 +16,10 @@ from trip_exp.config import PROJECT_ROOT
 
 DVC = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())
 # Imported, but cannot change what the stage writes: provenance and MLflow plumbing, figures
-# logged to MLflow runs (not to the stage's outputs), the package marker.
+# logged to MLflow runs (not to the stage's outputs), progress bars, the package marker.
 NOT_RESULTS = {
     "trip_exp/__init__.py",
+    "trip_exp/progress.py",
     "trip_exp/config.py",
     "trip_exp/tracking.py",
     "trip_exp/plots.py",
@@ -72,7 +73,7 @@ def used_by_experiments(tmp_path_factory):
     root, hha = tmp / "twin", tmp / "hha"
     for args in (
         ["synth", "--profile", "smoke", "--out", str(root), "--no-hha"],
-        ["hha", str(root), "--out", str(hha)],
+        ["hha", str(root), "--out", str(hha), "--floor-limit", "1.9"],
     ):
         proc = subprocess.run(
             [sys.executable, "-m", "trip_exp.data", *args],

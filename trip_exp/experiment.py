@@ -18,7 +18,7 @@ from .data import data_root, discover, iter_frames, make_folds
 from .data.dataset import Sample, make_samples, stream_modalities
 from .data.folds import Fold
 from .data.layout import drop_frames
-from .metrics import METRICS, Scores, object_pixels, operating_points
+from .metrics import METRICS, Scores, frame_stats, object_pixels, operating_points, scores_of
 from .models import build_model, start_weights
 from .train import TrainResult, predict, train
 
@@ -31,6 +31,7 @@ class FoldResult:
     predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
     training: TrainResult | None = None
     trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
+    frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
 
 
 def seed_everything(seed: int) -> None:
@@ -57,10 +58,16 @@ def load(cfg: DictConfig):
 
 
 def score(samples: list[Sample], predictions: list[np.ndarray]) -> Scores:
-    scores = Scores()
-    for s, prob in zip(samples, predictions, strict=True):
-        scores.add(prob, s.labels, s.objects)
-    return scores
+    return scores_of(per_frame(samples, predictions))
+
+
+def per_frame(samples: list[Sample], predictions: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """Each test frame's sufficient statistics (for the report's bootstrap intervals)."""
+    frames = [
+        Scores().add(prob, s.labels, s.objects)
+        for s, prob in zip(samples, predictions, strict=True)
+    ]
+    return frame_stats(frames)
 
 
 def trivial(samples: list[Sample]) -> dict[str, float]:
@@ -81,7 +88,8 @@ def run_fold(
     test_set = [samples[k] for k in fold.test]
     result = train(model, train_set, val_set, cfg, seed, desc=desc or fold.name, progress=progress)
     probs = predict(model, test_set, cfg)
-    curves = score(test_set, probs).curves()
+    frames = per_frame(test_set, probs)
+    curves = scores_of(frames).curves()
     return FoldResult(
         fold=fold,
         curves=curves,
@@ -89,6 +97,7 @@ def run_fold(
         predictions={s.key: p for s, p in zip(test_set, probs, strict=True)},
         training=result,
         trivial=trivial(test_set),
+        frames=frames,
     )
 
 
@@ -179,6 +188,11 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         }
         np.savez_compressed(path, **arrays)
         tracker.log_file(run_id, path)
+        # Per-frame sufficient statistics, in test-frame order (`frames` names them).
+        stats = Path(tmp) / "frame_stats.npz"
+        names = np.array([f"{seq}/{samples[(seq, idx)].stem}" for seq, idx in result.fold.test])
+        np.savez_compressed(stats, frames=names, **result.frames)
+        tracker.log_file(run_id, stats)
 
 
 def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
@@ -207,13 +221,15 @@ def overlay_fold(cfg, tracker, fold: Fold, samples: dict, sources: dict[str, str
         np.asarray(overlay(c, d, s.depth_valid, cfg.fusion.combine), np.float32)
         for c, d, s in zip(colour, second, test_set, strict=True)
     ]
-    curves = score(test_set, probs).curves()
+    frames = per_frame(test_set, probs)
+    curves = scores_of(frames).curves()
     return FoldResult(
         fold,
         curves,
         operating_points(curves),
         {s.key: p for s, p in zip(test_set, probs, strict=True)},
         trivial=trivial(test_set),
+        frames=frames,
     )
 
 

@@ -96,6 +96,34 @@ class Scores:
             "trip_obj_det": _ratio(detected, np.full_like(detected, self.n_objects)),
         }
 
+    def __iadd__(self, other: Scores) -> Scores:
+        self.pixels += other.pixels
+        self.objects += other.objects
+        self.n_objects += other.n_objects
+        self.n_frames += other.n_frames
+        return self
+
+
+def frame_stats(frames: list[Scores]) -> dict[str, np.ndarray]:
+    """Each frame's sufficient statistics (pixel and object histograms over the grid), from
+    which any resample of the frames is scored exactly (`scores_of`)."""
+    return {
+        "pixels": np.stack([f.pixels for f in frames]).astype(np.int32),  # F x T x 2
+        "objects": np.stack([f.objects for f in frames]).astype(np.int32),  # F x T
+        "n_objects": np.array([f.n_objects for f in frames], np.int32),
+    }
+
+
+def scores_of(stats: dict[str, np.ndarray], weights: np.ndarray | None = None) -> Scores:
+    """The Scores of the frames in `stats`, each counted `weights[i]` times (a resample)."""
+    w = np.ones(len(stats["n_objects"]), np.int64) if weights is None else np.asarray(weights)
+    out = Scores()
+    out.pixels = np.tensordot(w, stats["pixels"].astype(np.int64), axes=1)
+    out.objects = w @ stats["objects"].astype(np.int64)
+    out.n_objects = int(w @ stats["n_objects"].astype(np.int64))
+    out.n_frames = int(w.sum())
+    return out
+
 
 def _ratio(num, den, empty: float = 0.0) -> np.ndarray:
     num, den = np.asarray(num, np.float64), np.asarray(den, np.float64)

@@ -2,7 +2,7 @@
 name: synthetic
 root: null              # null: <cache_dir>/twin-v<version>-seed<seed>-<H>x<W>-<frames>
 cache_dir: ${oc.env:TRIP_EXP_DATA,data/cache}   # relative to the project root
-seed: ${seed}
+seed: 0                 # the twin's own seed: `seed` (init, frame order) does not re-render it
 height: ${profile.twin.height}
 width: ${profile.twin.width}
 frames: ${profile.twin.frames}             # per floor: ground, 2nd, 4th, 7th

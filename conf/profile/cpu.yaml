@@ -1,5 +1,6 @@
 # @package _global_
-# Small enough for all of Table I with the paper's grid on a 2-core laptop CPU.
+# Small enough for all of Table I (each approach's default point, nets pretrained on the
+# twin's rooms first) in about half an hour on a 2-core laptop CPU.
 defaults:
   - override /optimiser: adam
 profile:
@@ -12,13 +13,13 @@ profile:
   pretrain:
     seed: 0
     rooms: {train: 12, frames: 20, val: 3, val_frames: 10}
-    iterations: 2000
-    val_every: 200
+    iterations: 3000
+    val_every: 250
     lr: 1.0e-3
 model:
   init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise
   depth_from: d    # depth streams from the twin's depth net (from its HHA net they stay near
                    # the everything-is-trip predictor; see README); hha: the authors' rule
 train:
-  iterations: 150
+  iterations: 300   # fine-tuning: the best snapshot falls at 100-300 (measured; README)
   val_every: 25
