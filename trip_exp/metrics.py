@@ -80,21 +80,7 @@ class Scores:
         return self
 
     def curves(self) -> dict[str, np.ndarray]:
-        above = self.pixels[::-1].cumsum(axis=0)[::-1]  # counts with p >= t
-        fp, tp = above[:, 0], above[:, 1]
-        positives = self.pixels[:, 1].sum()
-        fn = positives - tp
-        detected = self.objects[::-1].cumsum()[::-1]
-        precision = _ratio(tp, tp + fp, empty=1.0)
-        recall = _ratio(tp, np.full_like(tp, positives))
-        return {
-            "threshold": THRESHOLDS.copy(),
-            "precision": precision,
-            "recall": recall,
-            "f1": _ratio(2 * precision * recall, precision + recall),
-            "trip_iou": _ratio(tp, tp + fp + fn),
-            "trip_obj_det": _ratio(detected, np.full_like(detected, self.n_objects)),
-        }
+        return curves_of(self.pixels, self.objects, self.n_objects)
 
     def __iadd__(self, other: Scores) -> Scores:
         self.pixels += other.pixels
@@ -102,6 +88,28 @@ class Scores:
         self.n_objects += other.n_objects
         self.n_frames += other.n_frames
         return self
+
+
+def curves_of(pixels: np.ndarray, objects: np.ndarray, n_objects) -> dict[str, np.ndarray]:
+    """The metric curves of histograms over the grid: `pixels` (... x T x 2, other and trip
+    pixels per bin), `objects` (... x T) and `n_objects` (...). Leading axes are a batch
+    (the bootstrap's resamples); without them this is one set of frames."""
+    above = np.flip(np.flip(pixels, -2).cumsum(axis=-2), -2)  # counts with p >= t
+    fp, tp = above[..., 0], above[..., 1]
+    positives = pixels[..., 1].sum(axis=-1, keepdims=True)
+    fn = positives - tp
+    detected = np.flip(np.flip(objects, -1).cumsum(axis=-1), -1)
+    precision = _ratio(tp, tp + fp, empty=1.0)
+    recall = _ratio(tp, np.broadcast_to(positives, tp.shape))
+    n_obj = np.broadcast_to(np.asarray(n_objects)[..., None], detected.shape)
+    return {
+        "threshold": THRESHOLDS.copy(),
+        "precision": precision,
+        "recall": recall,
+        "f1": _ratio(2 * precision * recall, precision + recall),
+        "trip_iou": _ratio(tp, tp + fp + fn),
+        "trip_obj_det": _ratio(detected, n_obj),
+    }
 
 
 def frame_stats(frames: list[Scores]) -> dict[str, np.ndarray]:
