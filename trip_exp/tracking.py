@@ -139,8 +139,13 @@ def flat_params(cfg: DictConfig) -> dict[str, str]:
     return out
 
 
+# What `dvc repro` itself writes while it runs: not a change of the code that made a run.
+PIPELINE_OUTPUTS = (":(exclude)dvc.lock", ":(exclude)results", ":(exclude)data")
+
+
 def git_state(root: Path = PROJECT_ROOT) -> dict[str, str]:
-    """Commit, a dirty flag and the diff against HEAD (untracked files listed)."""
+    """Commit, a dirty flag and the diff against HEAD (untracked files listed), leaving out
+    the pipeline's own outputs (`PIPELINE_OUTPUTS`)."""
 
     def git(*args):
         return subprocess.run(
@@ -150,8 +155,8 @@ def git_state(root: Path = PROJECT_ROOT) -> dict[str, str]:
     commit = git("rev-parse", "HEAD").strip()
     if not commit:
         return {"commit": "unknown", "dirty": "unknown", "diff": ""}
-    status = git("status", "--porcelain", "--untracked-files=normal")
-    diff = git("diff", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=normal", "--", ".", *PIPELINE_OUTPUTS)
+    diff = git("diff", "HEAD", "--", ".", *PIPELINE_OUTPUTS)
     untracked = [line[3:] for line in status.splitlines() if line.startswith("??")]
     if untracked:
         diff += "\n# untracked files:\n" + "\n".join(f"#   {p}" for p in untracked) + "\n"
