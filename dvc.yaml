@@ -152,8 +152,11 @@ stages:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
     deps:
       - trip_exp/report.py
+      - trip_exp/evidence.py
+      - trip_exp/metrics.py
       - trip_exp/plots.py
       - trip_exp/paper_tables.csv
+      - trip_exp/claims.yaml
       - results/runs/none_rgb.json
       - results/runs/none_d.json
       - results/runs/none_hha.json
@@ -178,6 +181,10 @@ stages:
       - results/table2.tex:
           cache: false
       - results/table2.csv:
+          cache: false
+      - results/claims.md:
+          cache: false
+      - results/claims.csv:
           cache: false
       - results/fig_pr_nonfusion.png:
           cache: false

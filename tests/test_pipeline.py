@@ -112,7 +112,9 @@ pretrain(cfg, "hha", "{tmp_path}/hha.pt", progress=False)
 
 
 def test_report_stage_depends_on_the_report_code():
-    used = modules_used("import trip_exp.report, trip_exp.plots, trip_exp.tracking")
+    used = modules_used(
+        "import trip_exp.report, trip_exp.plots, trip_exp.tracking, trip_exp.evidence"
+    )
     deps = stage_deps("report")
     missing = sorted(
         m
@@ -128,3 +130,25 @@ def test_every_dependency_exists():
             if "${" in dep or dep.startswith(("data/", "results/")):
                 continue  # made by an earlier stage
             assert Path(PROJECT_ROOT, dep).exists(), f"stage {name}: no {dep}"
+
+
+def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
+    from trip_exp.tracking import git_state
+
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    for name in ("dvc.lock", "results/table1.md", "code.py"):
+        Path(tmp_path, name).parent.mkdir(parents=True, exist_ok=True)
+        Path(tmp_path, name).write_text("a\n")
+    subprocess.run([*git, "add", "-A"], cwd=tmp_path, check=True)
+    subprocess.run([*git, "commit", "-qm", "c"], cwd=tmp_path, check=True)
+    Path(tmp_path, "dvc.lock").write_text("b\n")
+    Path(tmp_path, "results/table1.md").write_text("b\n")
+    Path(tmp_path, "data").mkdir()
+    Path(tmp_path, "data/pretrained.pt").write_text("w")
+    assert git_state(tmp_path)["dirty"] == "false"
+    Path(tmp_path, "code.py").write_text("b\n")
+    state = git_state(tmp_path)
+    assert (
+        state["dirty"] == "true" and "code.py" in state["diff"] and "dvc.lock" not in state["diff"]
+    )

@@ -105,6 +105,20 @@ def test_report_tables_select_by_validation_loss(tmp_path, capsys):
     assert not list(tmp_path.glob(".report-*"))  # the temporary folder is gone
 
 
+def test_report_refuses_when_no_row_has_a_finished_run(tmp_path, capsys):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "only-killed")
+    with pytest.raises(KeyboardInterrupt), tracker.run("none-rgb", {"level": "approach"}):
+        raise KeyboardInterrupt  # ends KILLED
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "table1.md").write_text("committed\n")
+    code = report_main(["--tracking-uri", uri, "--experiment", "only-killed", "--out", str(out)])
+    assert code == 2
+    assert "no row of Tables I and II has a finished run" in capsys.readouterr().err
+    assert (out / "table1.md").read_text() == "committed\n"  # nothing rewritten
+
+
 def csv_rows(path):
     import csv
 
@@ -188,6 +202,13 @@ def run_pipeline(tmp_path, grid: bool):
         assert (repo / "results" / name).is_file(), name
     table = (repo / "results" / "table1.md").read_text()
     assert "no finished run" not in table  # all 11 approaches
+    assert "| Trivial | everything trip |" in table and "[" in table  # baseline, intervals
+    claims = (repo / "results" / "claims.md").read_text()
+    assert claims.count("**supported**") + claims.count("**contradicted**") + claims.count(
+        "**inconclusive**"
+    ) == len(yaml.safe_load((PROJECT_ROOT / "trip_exp" / "claims.yaml").read_text())["claims"])
+    metrics = json.loads((repo / "results" / "metrics.json").read_text())
+    assert "f1_ci95_low" in metrics["table1"]["late_prop-hha"] and "claims" in metrics
     again = dvc(repo, "repro")
     assert again.returncode == 0
     assert "Data and pipelines are up to date" in again.stdout, again.stdout

@@ -55,6 +55,7 @@ class Row:
     paper: dict[str, float]
     run: object | None = None  # the selected mlflow Run
     candidates: int = 0
+    ci: dict[str, tuple[float, float]] | None = None  # 95 % bootstrap interval, percent
 
     @property
     def key(self) -> str:
@@ -145,6 +146,8 @@ def cell_md(row: Row, m: str, best: dict) -> str:
     text = f"{ours:.1f}"
     if round(ours, 1) == round(best[m], 1):
         text = f"**{text}**"
+    if row.ci is not None:
+        text += f" [{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]"
     return f"{text} / {row.paper[m]:.1f} ({ours - row.paper[m]:+.1f})"
 
 
@@ -185,6 +188,8 @@ def cell_tex(row: Row, m: str, best: dict) -> str:
     text = f"{ours:.1f}"
     if round(ours, 1) == round(best[m], 1):
         text = f"\\textbf{{{text}}}"
+    if row.ci is not None:
+        text += f" {{\\scriptsize[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]}}"
     diff = ours - row.paper[m]
     sign = "+" if diff >= 0 else "$-$"
     return f"{text} {{\\scriptsize({paper}, {sign}{abs(diff):.1f})}}"
@@ -221,15 +226,20 @@ def latex(rows: list[Row], caption: str, label: str) -> str:
 
 def csv_text(rows: list[Row]) -> str:
     head = ["table", "fusion", "modality"]
-    head += [f"{kind}_{m}" for m in METRICS for kind in ("ours", "paper", "diff")]
+    head += [
+        f"{kind}_{m}" for m in METRICS for kind in ("ours", "ci_low", "ci_high", "paper", "diff")
+    ]
     head += ["val_loss", "threshold", "grid_points", "run_id", "run_name"]
     lines = [",".join(head)]
     for r in rows:
         vals = [r.table, r.fusion, r.modality]
         for m in METRICS:
             ours = r.ours(m)
+            lo, hi = r.ci[m] if r.ci is not None else ("", "")
             vals += [
                 "" if ours is None else f"{ours:.2f}",
+                lo if lo == "" else f"{lo:.2f}",
+                hi if hi == "" else f"{hi:.2f}",
                 f"{r.paper[m]:.1f}",
                 "" if ours is None else f"{ours - r.paper[m]:+.2f}",
             ]
@@ -246,7 +256,7 @@ def csv_text(rows: list[Row]) -> str:
     if floor is not None:
         vals = [rows[0].table, "trivial", "all_trip"]
         for m in METRICS:
-            vals += [f"{floor[m]:.2f}", "", ""]
+            vals += [f"{floor[m]:.2f}", "", "", "", ""]
         lines.append(",".join(vals + ["", "", "", "", ""]))
     return "\n".join(lines) + "\n"
 
@@ -318,26 +328,165 @@ def receipt_runs(folder: Path) -> set[str]:
     return ids
 
 
-def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = None) -> list[Row]:
+def load_folds(client, run, tmp: Path):
+    """The per-frame statistics of an approach run's folds, or None when a fold run has
+    none (runs from before they were logged)."""
+    from .evidence import Folds
+
+    children = client.search_runs(
+        [run.info.experiment_id],
+        f"tags.`mlflow.parentRunId` = '{run.info.run_id}' and attributes.status = 'FINISHED'",
+        max_results=1000,
+    )
+    folds = {}
+    for child in children:
+        try:
+            path = client.download_artifacts(child.info.run_id, "frame_stats.npz", str(tmp))
+        except Exception:  # MLflow raises several kinds for a missing artifact
+            return None
+        with np.load(path) as f:
+            folds[child.data.tags["fold"]] = {k: f[k] for k in f.files}
+    return Folds(folds) if folds else None
+
+
+def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
+    """Intervals on every row with per-frame statistics; the claims' verdicts."""
+    from . import evidence
+
+    stats: dict[str, dict] = {"I": {}, "II": {}}
+    for r in rows:
+        if r.run is not None:
+            folds = load_folds(client, r.run, tmp / r.key)
+            if folds is not None:
+                stats[r.table][r.key] = folds
+    for table, have in stats.items():
+        if not have:
+            continue
+        evidence.check_paired(have)
+        w = evidence.draws(next(iter(have.values())), resamples)
+        for r in rows:
+            if r.table == table and r.key in have:
+                r.ci = evidence.intervals(have[r.key], w)
+    paper = {t: {r.key: r.paper for r in rows if r.table == t} for t in ("I", "II")}
+    return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples)
+
+
+def claims_md(verdicts) -> str:
+    lines = [
+        "### The paper's claims, checked",
+        "",
+        "Each claim of the paper's results section (`trip_exp/claims.yaml`) as a difference in "
+        "percentage points between approaches at their max-F1 points: the paper's, ours with "
+        f"its 95 % paired-bootstrap interval over the test frames ({RESAMPLES_TEXT}), and the "
+        "verdict: supported (interval above 0), contradicted (below 0), inconclusive (it "
+        "contains 0). `approx` claims must also contain the paper's value; `wins` counts the "
+        "metrics whose interval is above 0.",
+        "",
+        "| Claim | Section | Comparison | Paper | Ours [95 % CI] | Verdict |",
+        "|---|---|---|---:|---:|---|",
+    ]
+    for v in verdicts:
+        c = v.claim
+        a, b = c["a"], c["b"]
+        what = f"{c.get('metric', 'metrics won')}: {a if isinstance(a, str) else ', '.join(a)}"
+        what += f" vs {', '.join(b) if not isinstance(b, str) else b}"
+        if c["kind"] == "wins":
+            paper = f"{v.paper:.0f} of 5"
+            ours = "" if v.ours is None else f"{v.ours:.0f} of 5 ({v.detail})"
+        else:
+            paper = f"{v.paper:+.1f}"
+            ours = "" if v.ours is None else f"{v.ours:+.1f} [{v.low:+.1f}, {v.high:+.1f}]"
+            if c["kind"] == "approx":
+                paper += f" (claimed ~{c['value']:+.1f})"
+        lines.append(
+            f"| {c['words'][:90]}… | {c['section']} | {what} | {paper} | {ours} | **{v.verdict}** |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def claims_csv(verdicts) -> str:
+    head = "id,section,kind,metric,a,b,paper,ours,ci_low,ci_high,verdict"
+    lines = [head]
+    for v in verdicts:
+        c = v.claim
+        vals = [
+            c["id"],
+            c["section"],
+            c["kind"],
+            c.get("metric", "all"),
+            "+".join([c["a"]] if isinstance(c["a"], str) else c["a"]),
+            "+".join([c["b"]] if isinstance(c["b"], str) else c["b"]),
+            f"{v.paper:.2f}",
+            *("" if x is None else f"{x:.2f}" for x in (v.ours, v.low, v.high)),
+            v.verdict,
+        ]
+        lines.append(",".join(vals))
+    return "\n".join(lines) + "\n"
+
+
+RESAMPLES_TEXT = "1000 resamples, stratified by fold"
+
+
+def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
+    """The claims' verdicts and each approach's intervals in MLflow."""
+    from mlflow.entities import Metric
+
+    for r in rows:
+        if r.run is not None and r.ci is not None:
+            now = int(__import__("time").time() * 1000)
+            ms = [
+                Metric(f"ci95_{side}.{m}", r.ci[m][i] / 100, now, 0)
+                for m in METRICS
+                for i, side in enumerate(("low", "high"))
+            ]
+            client.log_batch(r.run.info.run_id, metrics=ms)
+    run = client.create_run(exp.experiment_id, tags={"level": "report"}, run_name="report")
+    rid = run.info.run_id
+    for v in verdicts:
+        client.set_tag(rid, f"claim.{v.claim['id']}", v.verdict)
+    client.log_artifact(rid, str(tmp / "claims.md"))
+    client.log_artifact(rid, str(tmp / "claims.csv"))
+    for name in ("table1.md", "table2.md"):
+        client.log_artifact(rid, str(tmp / name))
+    client.set_terminated(rid, "FINISHED")
+
+
+def write_report(
+    uri: str, experiment: str, out: Path, receipts: Path | None = None, resamples: int = 1000
+) -> list[Row]:
     client, exp, runs = load_runs(uri, experiment)
     if receipts is not None:  # only the runs the current pipeline made or reused
         wanted = receipt_runs(receipts)
         runs = [r for r in runs if r.info.run_id in wanted]
     rows = paper_rows()
     select(rows, runs)
+    if not any(r.run is not None for r in rows):
+        raise ReportError(
+            f"no row of Tables I and II has a finished run in experiment {experiment!r}"
+            + (f" among the receipts in {receipts}" if receipts is not None else "")
+            + "; nothing written"
+        )
     sample = next((r.run for r in rows if r.run is not None), None)
     tags = sample.data.tags if sample else {}
     header = (
         f"Experiment `{experiment}` (profile `{tags.get('profile', '?')}`, data digest "
         f"`{tags.get('data_digest', '?')[:12]}`, code `{tags.get('git_commit', '?')[:10]}`"
-        f"{' dirty' if tags.get('git_dirty') == 'true' else ''}). Each cell: ours / the "
-        "paper's (difference), percent, at the max-F1 operating point; bold is the best of "
-        "ours in each column. Rows pick the grid point with the lowest mean validation loss."
+        f"{' dirty' if tags.get('git_dirty') == 'true' else ''}). Each cell: ours [95 % "
+        "bootstrap interval over the test frames, resampled within each fold] / the paper's "
+        "(difference), percent. Ours is the max-F1 point of the fold-averaged curves (the "
+        "folds' curves averaged at every threshold, one threshold for all folds), which is "
+        "how we read the paper's 'averaged performance from cross validation'; it is not the "
+        "mean of each fold's own best point. Bold is the best of ours in each column; rows "
+        "pick the grid point with the lowest mean validation loss; the last row is the "
+        "everything-is-trip predictor on the same folds."
     )
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".report-") as tmp_name:
         tmp = Path(tmp_name)
         (tmp / "curves").mkdir()
+        verdicts = add_evidence(client, rows, tmp / "download", resamples)
+        (tmp / "claims.md").write_text(claims_md(verdicts))
+        (tmp / "claims.csv").write_text(claims_csv(verdicts))
         t1 = [r for r in rows if r.table == "I"]
         t2 = [r for r in rows if r.table == "II"]
         (tmp / "table1.md").write_text(
@@ -369,6 +518,12 @@ def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = N
                 continue
             table = "table1" if r.table == "I" else "table2"
             metrics[table][r.key] = {m: round(r.ours(m), 2) for m in METRICS}
+            if r.ci is not None:
+                metrics[table][r.key] |= {
+                    f"{m}_ci95_{side}": round(r.ci[m][i], 2)
+                    for m in METRICS
+                    for i, side in enumerate(("low", "high"))
+                }
             c = read_curves(client, r.run.info.run_id, tmp / "download")
             if r.table == "I":
                 curves[r.key] = c
@@ -385,6 +540,15 @@ def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = N
             floor = trivial_values(table)
             if floor is not None:
                 metrics[key]["trivial"] = {m: round(v, 2) for m, v in floor.items()}
+        metrics["claims"] = {
+            v.claim["id"]: {
+                "verdict": v.verdict,
+                "paper": round(v.paper, 2),
+                "ours": None if v.ours is None else round(v.ours, 2),
+                "ci95": None if v.low is None else [round(v.low, 2), round(v.high, 2)],
+            }
+            for v in verdicts
+        }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
         made = figures(curves, rows, tmp)
         for r in rows:  # the figures also go to the runs they show
@@ -392,6 +556,7 @@ def write_report(uri: str, experiment: str, out: Path, receipts: Path | None = N
                 for path in made:
                     if path.suffix == ".png":
                         client.log_artifact(r.run.info.run_id, str(path), "report")
+        log_report_run(client, exp, verdicts, tmp, rows)
         shutil.rmtree(tmp / "download", ignore_errors=True)
         for item in tmp.iterdir():
             target = out / item.name
