@@ -152,3 +152,59 @@ def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
     assert (
         state["dirty"] == "true" and "code.py" in state["diff"] and "dvc.lock" not in state["diff"]
     )
+
+
+def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
+    """A two-stage pipeline like ours: regenerated data (not committed) and a result that is.
+    Up to date in a 'fresh clone' (data missing); stale once the training code changes."""
+    from trip_exp.check_results import stale_stages
+
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    (repo / "make_data.py").write_text("print('data')\n")
+    (repo / "train.py").write_text("print('train')\n")
+    (repo / "dvc.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "stages": {
+                    "data": {
+                        "cmd": "mkdir -p data/twin && echo 1 > data/twin/f",
+                        "deps": ["make_data.py"],
+                        "outs": ["data/twin"],
+                    },
+                    "train": {
+                        "cmd": "mkdir -p results && cat data/twin/f > results/t.txt",
+                        "deps": ["data/twin", "train.py"],
+                        "outs": [{"results/t.txt": {"cache": False}}],
+                    },
+                }
+            }
+        )
+    )
+    env = {"DVC_NO_ANALYTICS": "1"}
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+
+    def sh(*args):
+        proc = subprocess.run(
+            args, cwd=repo, capture_output=True, text=True, env={**__import__("os").environ, **env}
+        )
+        assert proc.returncode == 0, proc.stderr
+        return proc
+
+    sh("git", "init", "-q")
+    sh(sys.executable, "-m", "dvc", "init", "-q")
+    sh(sys.executable, "-m", "dvc", "repro")
+    sh(*git, "add", "-A")
+    sh(*git, "commit", "-qm", "results")
+    import shutil
+
+    shutil.rmtree(repo / "data" / "twin")  # as in a fresh clone
+    shutil.rmtree(repo / ".dvc" / "cache", ignore_errors=True)
+    assert stale_stages(repo) == {}
+    (repo / "train.py").write_text("print('train, changed')\n")
+    stale = stale_stages(repo)
+    assert list(stale) == ["train"] and "train.py modified" in stale["train"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "trip_exp.check_results"], cwd=repo, capture_output=True, text=True
+    )
+    assert proc.returncode == 1 and "stale results: stages train" in proc.stderr
