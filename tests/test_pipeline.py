@@ -208,3 +208,15 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
         [sys.executable, "-m", "trip_exp.check_results"], cwd=repo, capture_output=True, text=True
     )
     assert proc.returncode == 1 and "stale results: stages train" in proc.stderr
+
+
+def test_committed_results_match_the_committed_code():
+    """The invariant CI enforces: every stage after data and hha is up to date at HEAD."""
+    from trip_exp.check_results import stale_stages
+
+    stale = stale_stages(PROJECT_ROOT)
+    assert not stale, (
+        f"stale results: stages {', '.join(stale)} differ from dvc.lock "
+        f"({'; '.join(next(iter(stale.values()))[:3])}); run `dvc repro` and commit dvc.lock, "
+        "results/ and data/pretrained/"
+    )
