@@ -97,9 +97,9 @@ def test_verdicts_on_a_clear_win_a_clear_loss_and_a_tie(data):
     truth, probs = data
     stats = {
         "I": {
-            "good": folds_of(truth, probs[0.6]),
-            "noise": folds_of(truth, probs[0.0]),
-            "same": folds_of(truth, probs[0.6]),
+            "good": [folds_of(truth, probs[0.6])],
+            "noise": [folds_of(truth, probs[0.0])],
+            "same": [folds_of(truth, probs[0.6])],
         }
     }
     paper = {"I": {k: {m: 50.0 for m in METRICS} for k in ("good", "noise", "same")}}
@@ -118,7 +118,7 @@ def test_verdicts_on_a_clear_win_a_clear_loss_and_a_tie(data):
 
 def test_approx_and_wins_claims(data):
     truth, probs = data
-    stats = {"I": {"good": folds_of(truth, probs[0.6]), "noise": folds_of(truth, probs[0.0])}}
+    stats = {"I": {"good": [folds_of(truth, probs[0.6])], "noise": [folds_of(truth, probs[0.0])]}}
     paper = {"I": {"good": {m: 55.0 for m in METRICS}, "noise": {m: 51.0 for m in METRICS}}}
     gain = evidence.evaluate_claims([claim("good", ["noise"], "approx", value=4.0)], paper, stats)
     assert gain[0].paper == pytest.approx(4.0)
@@ -149,4 +149,18 @@ def test_different_test_frames_are_not_paired(data):
         {"f1": probs[0.6]["f1"][:5], "f2": probs[0.6]["f2"]},
     )
     with pytest.raises(ValueError, match="different frames"):
-        evidence.check_paired({"a": a, "b": b})
+        evidence.check_paired({"a": [a], "b": [b]})
+
+
+def test_seeds_pool_into_the_interval(data):
+    """Two seeds' runs: the value is their mean and the interval covers both."""
+    truth, probs = data
+    rng = np.random.default_rng(9)
+    other = {k: predictions(rng, fr, 0.3) for k, fr in truth.items()}
+    a, b = folds_of(truth, probs[0.6]), folds_of(truth, other)
+    w = evidence.draws(a, resamples=400)
+    alone = [evidence.intervals([x], w)["f1"] for x in (a, b)]
+    both = evidence.intervals([a, b], w)["f1"]
+    f1 = [100 * evidence.points(x, evidence.identity(x))["f1"][0] for x in (a, b)]
+    assert both[0] <= min(f1) and both[1] >= max(f1)  # spans both seeds' values
+    assert both[1] - both[0] > max(hi - lo for lo, hi in alone)  # wider than either alone

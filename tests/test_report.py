@@ -34,8 +34,11 @@ def fake_curves(scale: float) -> dict[str, np.ndarray]:
     }
 
 
-def add_run(tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fcn32s_vgg16"):
+def add_run(
+    tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fcn32s_vgg16", seed=0, lr=None
+):
     tags = {
+        "seed": str(seed),
         "level": "approach",
         "fusion": fusion,
         "modality": modality,
@@ -47,6 +50,8 @@ def add_run(tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fc
     }
     name = "tripnet" if model == "tripnet" else f"{fusion}-{modality}"
     with tracker.run(name, tags) as run_id:
+        tracker.client.log_param(run_id, "optimiser.lr", str(lr if lr is not None else val_loss))
+        tracker.client.log_param(run_id, "seed", str(seed))
         tracker.log_metrics(
             run_id,
             {
@@ -66,8 +71,8 @@ def add_run(tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fc
 def test_report_tables_select_by_validation_loss(tmp_path, capsys):
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     tracker = Tracker(uri, "trip_exp-smoke-synthetic")
-    worse = add_run(tracker, "none", "rgb", 0.50, val_loss=0.30)  # grid point, higher val loss
     chosen = add_run(tracker, "none", "rgb", 0.40, val_loss=0.20)
+    worse = add_run(tracker, "none", "rgb", 0.50, val_loss=0.30)  # grid point, higher val loss
     add_run(tracker, "mid", "hha", 0.45, val_loss=0.25)
     add_run(tracker, "none", "rgb", 0.55, val_loss=0.2, folds="ground_floor")
     add_run(tracker, "none", "rgb", 0.10, val_loss=0.2, folds="ground_floor", model="tripnet")
@@ -103,6 +108,18 @@ def test_report_tables_select_by_validation_loss(tmp_path, capsys):
     arts = {a.path for a in tracker.client.list_artifacts(chosen, "report")}
     assert "report/fig_pr_nonfusion.png" in arts
     assert not list(tmp_path.glob(".report-*"))  # the temporary folder is gone
+
+
+def test_seeds_of_one_grid_point_are_pooled(tmp_path):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "seeds")
+    for seed, f1 in ((0, 0.40), (1, 0.44), (2, 0.48)):
+        add_run(tracker, "none", "hha", f1, val_loss=0.2 + seed / 100, seed=seed, lr=1)
+    add_run(tracker, "none", "hha", 0.9, val_loss=0.22, lr=2)  # another point, higher mean loss
+    out = tmp_path / "r"
+    assert report_main(["--tracking-uri", uri, "--experiment", "seeds", "--out", str(out)]) == 0
+    row = next(line for line in (out / "table1.md").read_text().splitlines() if "| HHA |" in line)
+    assert "**44.0** ± 4.0 / 46.2" in row  # mean and sd over the three seeds
 
 
 def test_report_refuses_when_no_row_has_a_finished_run(tmp_path, capsys):

@@ -73,23 +73,37 @@ def points(folds: Folds, weights: dict[str, np.ndarray]) -> dict[str, np.ndarray
     return {m: mean[m][rows, best] for m in METRICS}
 
 
+def pooled_points(seeds: list[Folds], weights: dict[str, np.ndarray], seed: int = 0):
+    """`points` over seeds x frames: each resample takes one seed's run at random, then the
+    frames' draw. With one seed this is `points`."""
+    per_seed = [points(f, weights) for f in seeds]
+    if len(per_seed) == 1:
+        return per_seed[0]
+    n = len(next(iter(weights.values())))
+    pick = np.random.default_rng([seed, 1]).integers(len(per_seed), size=n)
+    rows = np.arange(n)
+    return {m: np.stack([p[m] for p in per_seed])[pick, rows] for m in METRICS}
+
+
 def interval(values: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
     tail = 100 * (1 - level) / 2
     lo, hi = np.percentile(values, [tail, 100 - tail])
     return float(lo), float(hi)
 
 
-def intervals(folds: Folds, weights: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
-    """Percent intervals of every metric."""
-    values = points(folds, weights)
+def intervals(seeds: list[Folds], weights: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
+    """Percent intervals of every metric, over frames (and seeds, when there are several)."""
+    values = pooled_points(seeds, weights)
     return {m: tuple(100 * v for v in interval(values[m])) for m in METRICS}
 
 
-def check_paired(stats: dict[str, Folds]) -> None:
-    """Paired differences need the same test frames, in the same order, in every approach."""
+def check_paired(stats: dict[str, list[Folds]]) -> None:
+    """Paired differences need the same test frames, in the same order, in every approach
+    (and every seed's run of it)."""
     keys = list(stats)
-    for k in keys[1:]:
-        if stats[k].frames() != stats[keys[0]].frames():
+    first = stats[keys[0]][0].frames()
+    for k in keys:
+        if any(f.frames() != first for f in stats[k]):
             raise ValueError(
                 f"{k} and {keys[0]} were tested on different frames: their runs come from "
                 "different data or folds, so they cannot be compared frame by frame"
@@ -193,8 +207,9 @@ def evaluate_claims(
     resamples: int = RESAMPLES,
     seed: int = 0,
 ) -> list[Verdict]:
-    """`paper`: table -> approach -> metric -> percent; `stats`: table -> approach -> Folds
-    (approaches without a finished run left out)."""
+    """`paper`: table -> approach -> metric -> percent; `stats`: table -> approach -> the
+    Folds of each seed's run (approaches without a finished run left out). With several
+    seeds an approach's value is their mean, and its resamples draw seeds too."""
     out = []
     cache: dict[str, tuple[dict, dict]] = {}
     for claim in claims:
@@ -203,11 +218,11 @@ def evaluate_claims(
             have = stats.get(table, {})
             if have:
                 check_paired(have)
-                any_folds = next(iter(have.values()))
+                any_folds = next(iter(have.values()))[0]
                 w, one = draws(any_folds, resamples, seed), identity(any_folds)
-                res = {k: _percent(points(f, w)) for k, f in have.items()}
+                res = {k: _percent(pooled_points(f, w, seed)) for k, f in have.items()}
                 pt = {
-                    k: {m: float(x[0]) for m, x in _percent(points(f, one)).items()}
+                    k: {m: float(np.mean([100 * points(x, one)[m][0] for x in f])) for m in METRICS}
                     for k, f in have.items()
                 }
                 cache[table] = (pt, res)

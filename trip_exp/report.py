@@ -19,7 +19,7 @@ import math
 import shutil
 import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -53,9 +53,10 @@ class Row:
     fusion: str  # "tripnet" for TripNet's row
     modality: str
     paper: dict[str, float]
-    run: object | None = None  # the selected mlflow Run
+    run: object | None = None  # the selected mlflow Run (the first seed's, with several)
     candidates: int = 0
     ci: dict[str, tuple[float, float]] | None = None  # 95 % bootstrap interval, percent
+    seeds: list = field(default_factory=list)  # runs of the selected point, one per seed
 
     @property
     def key(self) -> str:
@@ -69,10 +70,17 @@ class Row:
         return FUSION_NAMES[self.fusion], MODALITY_NAMES[group][self.modality]
 
     def ours(self, metric: str) -> float | None:
-        if self.run is None:
+        """Percent; the mean over seeds when the selected point ran with several."""
+        values = [r.data.metrics.get(metric) for r in (self.seeds or [self.run]) if r is not None]
+        if not values or any(v is None for v in values):
             return None
-        value = self.run.data.metrics.get(metric)
-        return None if value is None else 100 * value
+        return 100 * float(np.mean(values))
+
+    def spread(self, metric: str) -> float | None:
+        """Standard deviation over seeds (percent), with two or more seeds."""
+        if len(self.seeds) < 2:
+            return None
+        return 100 * float(np.std([r.data.metrics[metric] for r in self.seeds], ddof=1))
 
 
 def paper_rows() -> list[Row]:
@@ -96,17 +104,45 @@ def matches(row: Row, tags: dict) -> bool:
     )
 
 
+# Parameters that do not make another grid point: the seed (seeds are pooled) and where or
+# how a run was done.
+NOT_A_POINT = (
+    "seed",
+    "tracking.",
+    "resume",
+    "dry_run",
+    "receipt",
+    "grid",
+    "train.threads",
+    "train.device",
+    "data.cache_dir",
+)
+
+
+def grid_point(run) -> tuple:
+    return tuple(
+        sorted((k, v) for k, v in run.data.params.items() if not k.startswith(NOT_A_POINT))
+    )
+
+
 def select(rows: list[Row], runs) -> None:
-    """The lowest mean validation loss among each row's runs (newest first on ties)."""
+    """Per row, the grid point with the lowest validation loss (averaged over its seeds'
+    runs; the newest run of each seed; newest first on ties)."""
     for row in rows:
         mine = [r for r in runs if matches(row, r.data.tags)]
         row.candidates = len(mine)
+        points: dict[tuple, dict[str, object]] = {}
+        for r in sorted(mine, key=lambda r: -r.info.start_time):
+            points.setdefault(grid_point(r), {}).setdefault(r.data.tags.get("seed", "0"), r)
 
-        def loss(r):
-            v = r.data.metrics.get("val_loss", math.inf)
-            return (math.inf if math.isnan(v) else v, -r.info.start_time)
+        def loss(group):
+            v = [r.data.metrics.get("val_loss", math.inf) for r in group.values()]
+            v = [math.inf if math.isnan(x) else x for x in v]
+            return (float(np.mean(v)), -max(r.info.start_time for r in group.values()))
 
-        row.run = min(mine, key=loss) if mine else None
+        best = min(points.values(), key=loss) if points else None
+        row.seeds = [best[k] for k in sorted(best)] if best else []
+        row.run = row.seeds[0] if row.seeds else None
 
 
 def load_runs(uri: str, experiment: str):
@@ -146,6 +182,8 @@ def cell_md(row: Row, m: str, best: dict) -> str:
     text = f"{ours:.1f}"
     if round(ours, 1) == round(best[m], 1):
         text = f"**{text}**"
+    if row.spread(m) is not None:
+        text += f" ± {row.spread(m):.1f}"
     if row.ci is not None:
         text += f" [{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]"
     return f"{text} / {row.paper[m]:.1f} ({ours - row.paper[m]:+.1f})"
@@ -355,15 +393,14 @@ def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
 
     stats: dict[str, dict] = {"I": {}, "II": {}}
     for r in rows:
-        if r.run is not None:
-            folds = load_folds(client, r.run, tmp / r.key)
-            if folds is not None:
-                stats[r.table][r.key] = folds
+        seeds = [load_folds(client, run, tmp / r.key / run.info.run_id) for run in r.seeds]
+        if seeds and all(f is not None for f in seeds):
+            stats[r.table][r.key] = seeds
     for table, have in stats.items():
         if not have:
             continue
         evidence.check_paired(have)
-        w = evidence.draws(next(iter(have.values())), resamples)
+        w = evidence.draws(next(iter(have.values()))[0], resamples)
         for r in rows:
             if r.table == table and r.key in have:
                 r.ci = evidence.intervals(have[r.key], w)
