@@ -424,21 +424,37 @@ def claims_md(verdicts) -> str:
     ]
     for v in verdicts:
         c = v.claim
-        a, b = c["a"], c["b"]
-        what = f"{c.get('metric', 'metrics won')}: {a if isinstance(a, str) else ', '.join(a)}"
-        what += f" vs {', '.join(b) if not isinstance(b, str) else b}"
+        paper_note = ""
         if c["kind"] == "wins":
             paper = f"{v.paper:.0f} of 5"
             ours = "" if v.ours is None else f"{v.ours:.0f} of 5 ({v.detail})"
+            paper_note = " (the paper's own table disagrees)" if v.paper < c["count"] else ""
         else:
             paper = f"{v.paper:+.1f}"
             ours = "" if v.ours is None else f"{v.ours:+.1f} [{v.low:+.1f}, {v.high:+.1f}]"
             if c["kind"] == "approx":
                 paper += f" (claimed ~{c['value']:+.1f})"
+            elif v.paper <= 0:
+                paper_note = " (the paper's own table disagrees)"
         lines.append(
-            f"| {c['words'][:90]}… | {c['section']} | {what} | {paper} | {ours} | **{v.verdict}** |"
+            f"| {c['words']} | {c['section']} | {comparison(c)} | {paper}{paper_note} | {ours} "
+            f"| **{v.verdict}** |"
         )
     return "\n".join(lines) + "\n"
+
+
+def comparison(c: dict) -> str:
+    """What the difference is, in words: against the best of a group, or a mean of pairs."""
+    metric = c.get("metric", "")
+    a, b = c["a"], c["b"]
+    if c["kind"] == "mean_greater":
+        pairs = ", ".join(f"{x} - {y}" for x, y in zip(a, b, strict=True))
+        return f"{metric}: mean of {pairs}"
+    if c["kind"] == "wins":
+        return f"{a} - {b[0]} on each of the 5 metrics; wins needed: {c['count']}"
+    if len(b) == 1:
+        return f"{metric}: {a} - {b[0]}"
+    return f"{metric}: {a} - the best of {', '.join(b)} (in every resample)"
 
 
 def claims_csv(verdicts) -> str:
