@@ -346,7 +346,9 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
             extra["trivial"] = floor["precision"] / 100
         fig = make(named(sel), title=title, **extra)
         for ext in ("png", "pdf"):
-            fig.savefig(out / f"{name}.{ext}")
+            # No creation date in the PDF: the same runs give the same bytes.
+            meta = {"CreationDate": None} if ext == "pdf" else None
+            fig.savefig(out / f"{name}.{ext}", metadata=meta)
             made.append(out / f"{name}.{ext}")
         plots.close(fig)
     return made
