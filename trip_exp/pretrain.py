@@ -242,7 +242,14 @@ def check(cfg: DictConfig, modality: str) -> None:
 def pretrain(
     cfg: DictConfig, modality: str, out: Path, progress: bool = True, experiment: str | None = None
 ) -> dict:
-    """Render the rooms, train, keep the best snapshot, write `out` (+ `.json`), log to MLflow."""
+    """Render the rooms, train, keep the best snapshot, write `out` (+ `.json`), log to MLflow.
+    The caller's torch random state is left as it was: a net made on demand inside a fold
+    must not change that fold's numbers."""
+    with torch.random.fork_rng(devices=[]):
+        return _pretrain(cfg, modality, out, progress, experiment)
+
+
+def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     from .models import FCN32s
     from .tracking import (
         Tracker,
