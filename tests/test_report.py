@@ -232,6 +232,7 @@ def run_pipeline(tmp_path, grid: bool):
     return repo
 
 
+@pytest.mark.slow  # about 2.5 min: keeps the default run under 5 min on 2 cores
 def test_dvc_repro_smoke_pipeline(tmp_path):
     repo = run_pipeline(tmp_path, grid=False)
     params = yaml.safe_load((repo / "params.yaml").read_text())
