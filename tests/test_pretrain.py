@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,10 +154,11 @@ def pretrained(tmp_path_factory):
 def test_twin_init_makes_once_then_reuses(pretrained):
     cache, paths = pretrained
     assert set(paths) == {"rgb", "hha", "d"}
-    stamps = {k: (cache / "pretrained").joinpath(p).stat().st_mtime for k, p in paths.items()}
+    assert all(Path(p).parent == cache / "pretrained" for p in paths.values())
+    stamps = {k: Path(p).stat().st_mtime for k, p in paths.items()}
     again = pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=hha"))
     assert again == {"hha": paths["hha"]}
-    assert (cache / "pretrained").joinpath(paths["hha"]).stat().st_mtime == stamps["hha"]
+    assert Path(paths["hha"]).stat().st_mtime == stamps["hha"]
     # Another pretraining setting is another net, never the cached one.
     other = pretrain.cache_path(composed("profile=smoke", "profile.pretrain.iterations=7"), "hha")
     assert str(other) != paths["hha"]

@@ -200,38 +200,43 @@ def _judge_wins(claim, paper, point, resampled) -> Verdict:
     return v
 
 
+def table_values(have: dict[str, list[Folds]], resamples: int = RESAMPLES, seed: int = 0):
+    """One table's approaches on shared draws: (point values, resampled values), each
+    approach -> metric -> percent (resampled: one value per resample)."""
+    check_paired(have)
+    any_folds = next(iter(have.values()))[0]
+    w, one = draws(any_folds, resamples, seed), identity(any_folds)
+    res = {k: _percent(pooled_points(f, w, seed)) for k, f in have.items()}
+    pt = {
+        k: {m: float(np.mean([100 * points(x, one)[m][0] for x in f])) for m in METRICS}
+        for k, f in have.items()
+    }
+    return pt, res
+
+
 def evaluate_claims(
     claims: list[dict],
     paper: dict[str, dict[str, dict[str, float]]],
-    stats: dict[str, dict[str, Folds]],
+    stats: dict[str, dict[str, list[Folds]]],
     resamples: int = RESAMPLES,
     seed: int = 0,
+    values: dict | None = None,
 ) -> list[Verdict]:
     """`paper`: table -> approach -> metric -> percent; `stats`: table -> approach -> the
     Folds of each seed's run (approaches without a finished run left out). With several
-    seeds an approach's value is their mean, and its resamples draw seeds too."""
+    seeds an approach's value is their mean, and its resamples draw seeds too. `values`:
+    `table_values` already computed per table (the report's, for its intervals)."""
+    values = dict(values or {})
+    for table, have in stats.items():
+        if table not in values:
+            values[table] = table_values(have, resamples, seed) if have else ({}, {})
     out = []
-    cache: dict[str, tuple[dict, dict]] = {}
     for claim in claims:
-        table = claim["table"]
-        if table not in cache:
-            have = stats.get(table, {})
-            if have:
-                check_paired(have)
-                any_folds = next(iter(have.values()))[0]
-                w, one = draws(any_folds, resamples, seed), identity(any_folds)
-                res = {k: _percent(pooled_points(f, w, seed)) for k, f in have.items()}
-                pt = {
-                    k: {m: float(np.mean([100 * points(x, one)[m][0] for x in f])) for m in METRICS}
-                    for k, f in have.items()
-                }
-                cache[table] = (pt, res)
-            else:
-                cache[table] = ({}, {})
-        pt, res = cache[table]
+        pt, res = values.get(claim["table"], ({}, {}))
         names = _as_list(claim["a"]) + _as_list(claim["b"])
         complete = all(n in pt for n in names)
-        out.append(judge(claim, paper[table], pt if complete else None, res if complete else None))
+        table_paper = paper[claim["table"]]
+        out.append(judge(claim, table_paper, pt if complete else None, res if complete else None))
     return out
 
 

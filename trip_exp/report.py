@@ -19,6 +19,7 @@ import math
 import shutil
 import sys
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -398,16 +399,17 @@ def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
         seeds = [load_folds(client, run, tmp / r.key / run.info.run_id) for run in r.seeds]
         if seeds and all(f is not None for f in seeds):
             stats[r.table][r.key] = seeds
+    values = {}
     for table, have in stats.items():
         if not have:
             continue
-        evidence.check_paired(have)
-        w = evidence.draws(next(iter(have.values()))[0], resamples)
+        values[table] = evidence.table_values(have, resamples)  # shared with the claims
         for r in rows:
             if r.table == table and r.key in have:
-                r.ci = evidence.intervals(have[r.key], w)
+                resampled = values[table][1][r.key]
+                r.ci = {m: evidence.interval(resampled[m]) for m in METRICS}
     paper = {t: {r.key: r.paper for r in rows if r.table == t} for t in ("I", "II")}
-    return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples)
+    return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples, values=values)
 
 
 def claims_md(verdicts) -> str:
@@ -488,7 +490,7 @@ def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
 
     for r in rows:
         if r.run is not None and r.ci is not None:
-            now = int(__import__("time").time() * 1000)
+            now = int(time.time() * 1000)
             ms = [
                 Metric(f"ci95_{side}.{m}", r.ci[m][i] / 100, now, 0)
                 for m in METRICS
