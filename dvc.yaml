@@ -1,7 +1,8 @@
 # data -> hha -> pretrain (rgb, hha, d) -> experiments (Table I's approaches, Table II) -> report.
 # `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
 # runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
-# (results/runs/*.json), which is what the report reads. Finished runs with the same config
+# (results/runs/*.json), which is what the report reads. Ctrl-C (or SIGTERM to dvc) stops the
+# running stage's jobs; their runs end KILLED and the stage writes no receipt. Finished runs with the same config
 # hash are reused (resume), so a rerun stage only trains what is new. Each stage depends on
 # the code that can change its output, and no more (tests/test_pipeline.py checks the lists).
 vars:
@@ -37,20 +38,22 @@ stages:
       - trip_exp/train.py
       - conf/pretrain.yaml
       - conf/model/fcn32s_vgg16.yaml
-      - conf/profile/${profile}.yaml
     params:
       - profile
+      - conf/profile/${profile}.yaml:  # its `profile` block only: not the fine-tuning settings
+          - profile
     outs:
       - data/pretrained:
           cache: false
-  single:
-    foreach: ${single}
+  table1:
+    # One stage per fusion; its modalities run as one multirun, side by side on the launcher.
+    foreach: ${table1}
     do:
       cmd: >-
-        python -m trip_exp +sweep=${item.sweep} fusion=none ${item.overrides} profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+        python -m trip_exp +sweep=grid_${key} modality=${item.modality}
+        profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
         model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
-        tracking.experiment=dvc-${profile}
-        receipt=results/runs/${key}.json ${launch}
+        tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
       deps: &experiment_deps
         - ${data}
         - ${hha}
@@ -74,65 +77,45 @@ stages:
         - seed
         - grid
         - weights
-        - single.${key}
+        - table1.${key}
       outs:
         - results/runs/${key}.json:
             cache: false
-  fused:
-    foreach: ${fused}
-    do:
-      cmd: >-
-        python -m trip_exp +sweep=${item.sweep} ${item.overrides} profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
-        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
-        tracking.experiment=dvc-${profile}
-        receipt=results/runs/${key}.json ${launch}
-      deps: *experiment_deps
-      params:
-        - profile
-        - seed
-        - grid
-        - weights
-        - fused.${key}
-      outs:
-        - results/runs/${key}.json:
-            cache: false
-  overlay:
-    foreach: ${overlay}
-    do:
-      cmd: >-
-        python -m trip_exp +sweep=${item.sweep} fusion=late_overlay modality=${item.modality}
-        profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
-        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
-        tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
-      deps:
-        - ${data}
-        - ${hha}
-        - data/pretrained
-        - trip_exp/__main__.py
-        - trip_exp/config.py
-        - trip_exp/callbacks.py
-        - trip_exp/experiment.py
-        - trip_exp/train.py
-        - trip_exp/metrics.py
-        - trip_exp/tracking.py
-        - trip_exp/data/__init__.py
-        - trip_exp/data/layout.py
-        - trip_exp/data/folds.py
-        - trip_exp/data/dataset.py
-        - trip_exp/models
-        - conf
-        - sweeps
-        - results/runs/none_rgb.json
-        - results/runs/none_${item.modality}.json
-      params:
-        - profile
-        - seed
-        - grid
-        - weights
-        - overlay.${key}
-      outs:
-        - results/runs/${key}.json:
-            cache: false
+  late_overlay:
+    # Combines the single-modality nets of the `none` stage (colour and each modality).
+    cmd: >-
+      python -m trip_exp +sweep=grid_late_overlay modality=${late_overlay.modality}
+      profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+      model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
+      tracking.experiment=dvc-${profile} receipt=results/runs/late_overlay.json ${launch}
+    deps:
+      - ${data}
+      - ${hha}
+      - data/pretrained
+      - trip_exp/__main__.py
+      - trip_exp/config.py
+      - trip_exp/callbacks.py
+      - trip_exp/experiment.py
+      - trip_exp/train.py
+      - trip_exp/metrics.py
+      - trip_exp/tracking.py
+      - trip_exp/data/__init__.py
+      - trip_exp/data/layout.py
+      - trip_exp/data/folds.py
+      - trip_exp/data/dataset.py
+      - trip_exp/models
+      - conf
+      - sweeps
+      - results/runs/none.json
+    params:
+      - profile
+      - seed
+      - grid
+      - weights
+      - late_overlay
+    outs:
+      - results/runs/late_overlay.json:
+          cache: false
   table2:
     cmd: >-
       python -m trip_exp +sweep=${table2.sweep}
@@ -157,17 +140,11 @@ stages:
       - trip_exp/plots.py
       - trip_exp/paper_tables.csv
       - trip_exp/claims.yaml
-      - results/runs/none_rgb.json
-      - results/runs/none_d.json
-      - results/runs/none_hha.json
-      - results/runs/early_d.json
-      - results/runs/early_hha.json
-      - results/runs/mid_d.json
-      - results/runs/mid_hha.json
-      - results/runs/late_prop_d.json
-      - results/runs/late_prop_hha.json
-      - results/runs/late_overlay_d.json
-      - results/runs/late_overlay_hha.json
+      - results/runs/none.json
+      - results/runs/early.json
+      - results/runs/mid.json
+      - results/runs/late_prop.json
+      - results/runs/late_overlay.json
       - results/runs/table2.json
     outs:
       - results/table1.md:

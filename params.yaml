@@ -13,22 +13,14 @@ grid: default
 weights: {rgb: data/pretrained/rgb.pt, hha: data/pretrained/hha.pt, d: data/pretrained/d.pt}
 # How each stage's multirun is launched (not part of any result).
 launch: hydra/launcher=joblib hydra.launcher.n_jobs=2 train.threads=1
-# Table I: each approach's sweep (its grid file; `grid` above says how much of it runs) and
-# its overrides.
-single:
-  none_rgb: {sweep: grid_none, overrides: modality=rgb}
-  none_d: {sweep: grid_none, overrides: modality=d}
-  none_hha: {sweep: grid_none, overrides: modality=hha}
-fused:
-  early_d: {sweep: grid_early, overrides: fusion=early modality=d}
-  early_hha: {sweep: grid_early, overrides: fusion=early modality=hha}
-  mid_d: {sweep: grid_mid, overrides: fusion=mid modality=d}
-  mid_hha: {sweep: grid_mid, overrides: fusion=mid modality=hha}
-  late_prop_d: {sweep: grid_late_prop, overrides: fusion=late_prop modality=d}
-  late_prop_hha: {sweep: grid_late_prop, overrides: fusion=late_prop modality=hha}
-# Late overlay combines the single-modality runs: colour and `modality`.
-overlay:
-  late_overlay_d: {sweep: grid_late_overlay, modality: d}
-  late_overlay_hha: {sweep: grid_late_overlay, modality: hha}
+# Table I: one stage per fusion (its grid file is sweeps/grid_<fusion>.yaml; `grid` above says
+# how much of it runs), its modalities in one multirun.
+table1:
+  none: {modality: "rgb,d,hha"}
+  early: {modality: "d,hha"}
+  mid: {modality: "d,hha"}
+  late_prop: {modality: "d,hha"}
+# Late overlay combines the `none` stage's nets: colour and each modality.
+late_overlay: {modality: "d,hha"}
 # Table II: TripNet, HHA and colour on the ground-floor split.
 table2: {sweep: table2}

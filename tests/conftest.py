@@ -117,6 +117,12 @@ def private_mlflow_store(tmp_path_factory):
         os.environ["MLFLOW_TRACKING_URI"] = old
 
 
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory):
+    """Where the smoke twin and its pretrained nets are made once for the session."""
+    return {"TRIP_EXP_DATA": str(tmp_path_factory.mktemp("cache"))}
+
+
 @pytest.fixture
 def dataset(tmp_path):
     root = tmp_path / "K2"

@@ -30,11 +30,6 @@ def runs_of(uri, level=None):
 
 
 @pytest.fixture(scope="session")
-def cache(tmp_path_factory):
-    return {"TRIP_EXP_DATA": str(tmp_path_factory.mktemp("cache"))}
-
-
-@pytest.fixture(scope="session")
 def eight(tmp_path_factory, cache):
     """The issue's multirun, once for the session: 4 fusions x 2 modalities."""
     tmp = tmp_path_factory.mktemp("eight")

@@ -16,10 +16,12 @@ from trip_exp.config import PROJECT_ROOT
 
 DVC = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())
 # Imported, but cannot change what the stage writes: provenance and MLflow plumbing, figures
-# logged to MLflow runs (not to the stage's outputs), progress bars, the package marker.
+# logged to MLflow runs (not to the stage's outputs), progress bars, signal handling, the
+# package marker.
 NOT_RESULTS = {
     "trip_exp/__init__.py",
     "trip_exp/progress.py",
+    "trip_exp/stopping.py",
     "trip_exp/config.py",
     "trip_exp/tracking.py",
     "trip_exp/plots.py",
@@ -85,7 +87,7 @@ def used_by_experiments(tmp_path_factory):
     return modules_used(EXPERIMENT.format(root=root, hha=hha))
 
 
-@pytest.mark.parametrize("stage", ["single", "fused", "overlay", "table2"])
+@pytest.mark.parametrize("stage", ["table1", "late_overlay", "table2"])
 def test_experiment_stages_depend_on_every_module_they_run(stage, used_by_experiments):
     used = used_by_experiments
     deps = stage_deps(stage)
@@ -220,3 +222,24 @@ def test_committed_results_match_the_committed_code():
         f"({'; '.join(next(iter(stale.values()))[:3])}); run `dvc repro` and commit dvc.lock, "
         "results/ and data/pretrained/"
     )
+
+
+def test_the_readme_shows_the_committed_results():
+    """The README's results section quotes results/ as they are: every Table I row, and every
+    claim's estimate and verdict (its prose is abridged there, its numbers are not)."""
+    readme = (PROJECT_ROOT / "README.md").read_text()
+    section = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ")]
+    table1 = (PROJECT_ROOT / "results" / "table1.md").read_text()
+    ours = [line for line in table1.splitlines() if line.startswith("| ") and "MLflow" not in line]
+    assert [r for r in rows if r.split("|")[1].strip() in FUSIONS] == ours
+
+    def estimates(lines):  # a claim's "ours [CI]" and verdict cells
+        return [tuple(c.strip() for c in line.split("|")[-3:-1]) for line in lines if "**" in line]
+
+    claims = (PROJECT_ROOT / "results" / "claims.md").read_text().splitlines()
+    quoted = [r for r in rows if r.split("|")[2].strip().startswith(("V-", "VI"))]
+    assert estimates(quoted) == estimates([c for c in claims if c.startswith("| ")])
+
+
+FUSIONS = ("None", "Early", "Late Overl.", "Mid", "Late Prop.", "Trivial")

@@ -20,6 +20,7 @@ from .callbacks import STATUS_FILE
 from .config import ConfigError, check_overrides
 from .data import DataError, configured_root
 from .metrics import METRICS
+from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
 
 USER_ERRORS = (ConfigError, DataError, ValueError)
 
@@ -45,14 +46,24 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
-    from .config import check_approach
-    from .tracking import Killed, already_finished, tracking_uri
-
     hc = HydraConfig.get()
-    overrides = list(hc.overrides.task)
-    multirun = hc.mode == RunMode.MULTIRUN
-    status: dict = {"overrides": overrides}
+    status: dict = {"overrides": list(hc.overrides.task)}
     out = Path(hc.runtime.output_dir) / STATUS_FILE
+    stop_on_signals()
+    follow_parent()
+    try:
+        job(cfg, hc, status, out)
+    except Killed as err:  # the runs it had open ended KILLED; no receipt is written
+        out.write_text(json.dumps(status | {"status": "KILLED", "error": str(err)}))
+        exit_killed(err)
+
+
+def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
+    from .config import check_approach
+    from .tracking import already_finished, tracking_uri
+
+    overrides = status["overrides"]
+    multirun = hc.mode == RunMode.MULTIRUN
     try:
         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
         configured_root(cfg.data)  # cheap data checks before MLflow or torch
@@ -91,12 +102,6 @@ def main(cfg: DictConfig) -> None:
         outcome = run(cfg, overrides)
         status |= {"status": outcome.status, "run_id": outcome.run_id}
         show_result(cfg, outcome, tracking_uri(cfg))
-    except Killed:
-        status |= {"status": "KILLED", "error": "SIGTERM"}
-        code = 143
-    except KeyboardInterrupt:
-        status |= {"status": "KILLED", "error": "interrupted"}
-        code = 130
     except (*USER_ERRORS, WeightsError, TrainingError) as err:
         status |= {"status": "FAILED", "error": str(err)}
         print(f"error: {err}", file=sys.stderr)
@@ -109,7 +114,7 @@ def main(cfg: DictConfig) -> None:
         )
         code = 1
     out.write_text(json.dumps(status))
-    if code and (not multirun or code in (130, 143)):
+    if code and not multirun:
         sys.exit(code)
 
 
@@ -119,4 +124,8 @@ if __name__ == "__main__":
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
-    main()
+    try:
+        main()
+    except Killed as err:  # in the sweep process: its workers are stopped, their runs KILLED
+        print(f"stopped by {err}: the runs it had open ended KILLED; no receipt", file=sys.stderr)
+        exit_killed(err)

@@ -1,6 +1,6 @@
 """Hydra callbacks of a multirun: create the MLflow store and experiment once, before any job
-starts (parallel jobs creating a fresh sqlite store corrupt it), and list the jobs that did
-not finish at the end."""
+starts (parallel jobs creating a fresh sqlite store corrupt it), make Ctrl-C and SIGTERM stop
+every job (`stopping`), and list the jobs that did not finish at the end."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from .stopping import follow_parent, mark_sweep_process, stop_on_signals
+
 STATUS_FILE = "trip_exp_status.json"
 
 
@@ -17,6 +19,9 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         from .tracking import ensure_experiment, experiment_exists, experiment_name, tracking_uri
 
+        mark_sweep_process()
+        stop_on_signals()
+        follow_parent()
         uri, name = tracking_uri(config), experiment_name(config)
         if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
             ensure_experiment(uri, name)
@@ -57,4 +62,7 @@ class StoreCallback(Callback):
         from .pretrain import experiment_name
         from .tracking import ensure_experiment, tracking_uri
 
+        mark_sweep_process()
+        stop_on_signals()
+        follow_parent()
         ensure_experiment(tracking_uri(config), experiment_name(config))

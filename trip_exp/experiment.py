@@ -308,7 +308,6 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         experiment_name,
         git_state,
         provenance_tags,
-        sigterm_as_killed,
         tracking_uri,
     )
 
@@ -328,7 +327,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     tags = provenance_tags(cfg, roots, git := git_state(), chash) | {"level": "approach"}
     tags |= weight_tags(weights)
     outcome = ApproachOutcome("RUNNING")
-    with sigterm_as_killed(), tracker.run(name, tags) as run_id:
+    with tracker.run(name, tags) as run_id:
         outcome.run_id = run_id
         tracker.log_provenance(run_id, cfg, overrides, {"git": git})
         sources, overlay_val = {}, None

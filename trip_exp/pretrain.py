@@ -32,6 +32,7 @@ from .data import synthetic as twin
 from .data.dataset import Sample, network_input
 from .data.hha import encode_variants, fill_depth
 from .data.layout import depth_from_units
+from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
 
 PRETRAIN_VERSION = 1  # bump when the rooms, the classes or the training change
 MODALITIES = ("rgb", "hha", "d")
@@ -380,6 +381,8 @@ def _main() -> None:
 
     @hydra.main(version_base="1.3", config_path="../conf", config_name="pretrain")
     def main(cfg: DictConfig) -> None:
+        stop_on_signals()
+        follow_parent()
         if cfg.train.threads:
             torch.set_num_threads(int(cfg.train.threads))
         modality = cfg.modality.name
@@ -398,8 +401,14 @@ def _main() -> None:
         except PretrainError as err:
             print(f"error: {err}", file=sys.stderr)
             sys.exit(2)
+        except Killed as err:  # its run ended KILLED, no weights written
+            exit_killed(err)
 
-    main()
+    try:
+        main()
+    except Killed as err:  # in the sweep process: its workers are stopped
+        print(f"stopped by {err}: the runs it had open ended KILLED", file=sys.stderr)
+        exit_killed(err)
 
 
 if __name__ == "__main__":

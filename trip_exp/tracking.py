@@ -1,5 +1,6 @@
 """MLflow: the run tree (experiment per profile and data set -> approach run -> fold runs),
-provenance on every run, and honest end states (FAILED on an exception, KILLED on SIGTERM).
+provenance on every run, and honest end states (FAILED on an exception, KILLED on Ctrl-C or
+SIGTERM).
 
 All calls go through an explicit `MlflowClient` on an explicit URI: nothing depends on
 MLflow's global state or the working directory.
@@ -11,7 +12,6 @@ import hashlib
 import json
 import os
 import platform
-import signal
 import subprocess
 import tempfile
 import time
@@ -24,6 +24,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from .config import PROJECT_ROOT
+from .stopping import Killed
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
 UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra", "grid", "grids")
@@ -32,23 +33,6 @@ UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
 # data set's content digest).
 UNHASHED_DATA = ("cache_dir",)
-
-
-class Killed(BaseException):
-    """SIGTERM arrived; BaseException so that `except Exception` cannot swallow it."""
-
-
-def _raise_killed(signum, frame):
-    raise Killed(f"signal {signum}")
-
-
-@contextmanager
-def sigterm_as_killed() -> Iterator[None]:
-    previous = signal.signal(signal.SIGTERM, _raise_killed)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def default_uri() -> str:

@@ -1,0 +1,153 @@
+"""Ctrl-C and SIGTERM stop a joblib sweep, and a `dvc repro` running one: every process it
+started is gone within seconds, its runs end KILLED, no receipt is written and no /dev/shm
+entry of it is left behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from mlflow.tracking import MlflowClient
+
+from trip_exp.config import PROJECT_ROOT
+
+EXPERIMENT = "trip_exp-smoke-synthetic"
+SWEEP = (
+    "-m",
+    "fusion=none",
+    "modality=rgb,hha",
+    "profile=smoke",
+    "hydra/launcher=joblib",
+    "hydra.launcher.n_jobs=2",
+    "train.threads=1",
+    "train.iterations=100000",
+)
+
+
+def runs(uri: str, level: str | None = None):
+    try:
+        client = MlflowClient(uri)
+        exp = client.get_experiment_by_name(EXPERIMENT)
+        found = client.search_runs([exp.experiment_id], max_results=100) if exp else []
+    except Exception:  # the store is still being created
+        return []
+    return [r for r in found if level is None or r.data.tags.get("level") == level]
+
+
+def session_processes(sid: int) -> list[psutil.Process]:
+    alive = []
+    for p in psutil.process_iter():
+        try:
+            if os.getsid(p.pid) == sid and p.status() != psutil.STATUS_ZOMBIE:
+                alive.append(p)
+        except (OSError, psutil.Error):
+            pass
+    return alive
+
+
+def start(cmd: list[str], cwd: Path, env: dict, uri: str, log: Path) -> subprocess.Popen:
+    """`cmd` in a session of its own (like a terminal's job), once both jobs are training."""
+    proc = subprocess.Popen(
+        cmd,
+        cwd=cwd,
+        env={**os.environ, **env},
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if len([r for r in runs(uri, "fold") if r.info.status == "RUNNING"]) == 2:
+            time.sleep(2.0)  # well inside the training loops
+            return proc
+        time.sleep(0.5)
+    proc.kill()
+    raise AssertionError(f"the sweep's two jobs never trained: {log.read_text()[-3000:]}")
+
+
+def assert_stopped(proc: subprocess.Popen, code: int, uri: str, log: Path, receipt: Path):
+    """Everything `proc` started is gone within 10 s of the signal, and nothing looks done."""
+    sid = proc.pid
+    deadline = time.time() + 10.0
+    while time.time() < deadline and session_processes(sid):
+        time.sleep(0.2)
+    left = session_processes(sid)
+    for p in left:
+        p.kill()
+    assert not left, f"alive 10 s after the signal: {[p.cmdline() for p in left]}"
+    assert proc.wait(5) == code, log.read_text()[-3000:]
+    assert {r.info.status for r in runs(uri)} == {"KILLED"}, log.read_text()[-3000:]
+    assert len(runs(uri, "approach")) == 2
+    assert not receipt.exists()
+    assert not [f for f in os.listdir("/dev/shm") if str(sid) in f]
+
+
+@pytest.mark.parametrize(
+    "how, code",
+    [("ctrl-c", 130), ("sigterm", 143)],
+    ids=["ctrl-c to the terminal's job", "SIGTERM to the sweep process"],
+)
+def test_an_interrupted_joblib_sweep_stops_every_job(tmp_path, cache, how, code):
+    uri, log = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "log"
+    receipt = tmp_path / "receipt.json"
+    cmd = [sys.executable, "-m", "trip_exp", *SWEEP, f"tracking.uri={uri}"]
+    cmd += [f"hydra.sweep.dir={tmp_path}/multirun", f"receipt={receipt}"]
+    proc = start(cmd, PROJECT_ROOT, cache, uri, log)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # what the terminal does: the whole job gets it
+    else:
+        proc.send_signal(signal.SIGTERM)
+    assert_stopped(proc, code, uri, log, receipt)
+    statuses = [json.loads(p.read_text()) for p in tmp_path.glob("multirun/*/trip_exp_status.json")]
+    assert sorted(s["status"] for s in statuses) == ["KILLED", "KILLED"]
+    assert "no receipt" in log.read_text()
+
+
+@pytest.mark.slow
+def test_the_workers_of_a_killed_sweep_follow_it(tmp_path, cache):
+    """SIGKILL leaves the sweep no chance to clean up; its workers still stop (their runs stay
+    RUNNING: nothing was left to end them)."""
+    uri, log = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "log"
+    cmd = [sys.executable, "-m", "trip_exp", *SWEEP, f"tracking.uri={uri}"]
+    proc = start(cmd + [f"hydra.sweep.dir={tmp_path}/multirun"], PROJECT_ROOT, cache, uri, log)
+    proc.kill()
+    deadline = time.time() + 10.0
+    while time.time() < deadline and session_processes(proc.pid):
+        time.sleep(0.2)
+    left = session_processes(proc.pid)
+    for p in left:
+        p.kill()
+    assert not [p for p in left if "resource_tracker" not in " ".join(p.cmdline())]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how, code", [("ctrl-c", 255), ("sigterm", -signal.SIGTERM)])
+def test_an_interrupted_dvc_repro_stops_its_sweep(tmp_path, cache, how, code):
+    if shutil.which("dvc") is None:
+        pytest.skip("dvc is not on PATH")
+    repo, uri = tmp_path / "repo", f"sqlite:///{tmp_path}/mlflow.db"
+    repo.mkdir()
+    receipt = repo / "receipt.json"
+    stage = " ".join([sys.executable, "-m", "trip_exp", *SWEEP, f"tracking.uri={uri}"])
+    stage += f" hydra.sweep.dir={tmp_path}/multirun receipt={receipt}"
+    (repo / "dvc.yaml").write_text(
+        f"stages:\n  sweep:\n    cmd: {stage}\n    outs:\n      - receipt.json:\n"
+        "          cache: false\n"
+    )
+    for cmd in (["git", "init", "-q"], ["dvc", "init", "-q"]):
+        subprocess.run(cmd, cwd=repo, check=True, capture_output=True)
+    log = tmp_path / "log"
+    proc = start(["dvc", "repro"], repo, cache, uri, log)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGTERM)  # dvc dies; the stage's sweep follows it
+    assert_stopped(proc, code, uri, log, receipt)

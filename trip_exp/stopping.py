@@ -1,0 +1,151 @@
+"""What Ctrl-C and SIGTERM do to a run, a sweep or a `dvc repro` stage: everything it started
+stops within seconds, every run it had open ends KILLED, and nothing looks finished.
+
+Hydra's joblib launcher runs the jobs in loky worker processes, which outlive a killed sweep
+process and keep training. So the sweep process is the one that stops them: on SIGINT or
+SIGTERM it sends SIGTERM to its workers, gives them `GRACE_S` to end their runs KILLED, kills
+what is left and unwinds (Hydra's `on_multirun_end` never runs, so no receipt is written, and
+joblib removes its /dev/shm folders). A signal that reaches one worker stops the whole sweep the
+same way. A worker, and the command of a `dvc repro` stage, also follow their parent: when it
+dies (even by SIGKILL, or `dvc repro` by SIGTERM) they get SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+
+import psutil
+
+GRACE_S = 8.0  # for workers to end their runs KILLED; then they are killed
+SWEEP_PID = "TRIP_EXP_SWEEP_PID"  # set by the sweep process, inherited by its workers
+SHELLS = {"sh", "dash", "bash", "zsh", "fish", "ksh"}
+
+
+class Killed(BaseException):
+    """SIGINT or SIGTERM arrived; a BaseException so that `except Exception` cannot swallow it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+_stopping = False
+
+
+def _workers() -> list[psutil.Process]:
+    """This process's descendants that run jobs (the resource trackers go when we do)."""
+    try:
+        children = psutil.Process().children(recursive=True)
+    except psutil.Error:
+        return []
+    workers = []
+    for p in children:
+        try:
+            if "resource_tracker" not in " ".join(p.cmdline()):
+                workers.append(p)
+        except psutil.Error:
+            pass
+    return workers
+
+
+def stop_workers(reason: str) -> None:
+    """SIGTERM to every worker, `GRACE_S` to end, then SIGKILL."""
+    workers = _workers()
+    if not workers:
+        return
+    print(f"{reason}: stopping {len(workers)} worker process(es)", file=sys.stderr, flush=True)
+    for p in workers:
+        try:
+            p.terminate()
+        except psutil.Error:
+            pass
+    _, alive = psutil.wait_procs(workers, timeout=GRACE_S)
+    for p in alive:
+        try:
+            p.kill()
+        except psutil.Error:
+            pass
+    psutil.wait_procs(alive, timeout=2.0)
+
+
+def _on_signal(signum, frame) -> None:
+    global _stopping
+    if _stopping:  # the second Ctrl-C, or the workers' echo: the first one is being handled
+        return
+    _stopping = True
+    sweep = os.environ.get(SWEEP_PID)
+    if sweep and sweep != str(os.getpid()):  # a worker: the sweep process stops the others
+        try:
+            os.kill(int(sweep), signal.SIGTERM)
+        except OSError:
+            pass
+    else:
+        stop_workers(signal.Signals(signum).name)
+    raise Killed(signum)
+
+
+def stop_on_signals() -> None:
+    """From here on SIGINT and SIGTERM raise `Killed` (after stopping this process's workers)."""
+    global _stopping
+    _stopping = False
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, _on_signal)
+
+
+def mark_sweep_process() -> None:
+    """This process runs a multirun: the jobs it starts know whom to tell about a signal."""
+    os.environ[SWEEP_PID] = str(os.getpid())
+
+
+def in_worker() -> bool:
+    sweep = os.environ.get(SWEEP_PID)
+    return bool(sweep) and sweep != str(os.getpid())
+
+
+_following = False
+
+
+def follow_parent() -> None:
+    """SIGTERM to this process when the process it serves dies: the sweep process for a worker,
+    `dvc repro` (skipping the shell it runs commands in) for a stage's command. Only there: a
+    command started from a terminal outlives the terminal under `nohup`, as users expect."""
+    global _following
+    if _following or not (in_worker() or "DVC_STAGE" in os.environ):
+        return
+    _following = True
+    try:
+        parent = psutil.Process().parent()
+        while parent is not None and parent.name() in SHELLS and "DVC_STAGE" in os.environ:
+            parent = parent.parent()
+    except psutil.Error:
+        return
+    if parent is None or parent.pid == 1:
+        return
+
+    def watch() -> None:
+        try:
+            while parent.is_running() and parent.status() != psutil.STATUS_ZOMBIE:
+                time.sleep(0.5)
+        except psutil.Error:
+            pass
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="follow-parent", daemon=True).start()
+
+
+def exit_killed(err: Killed) -> None:
+    """End this process after `err`: a worker at once (its parent is stopping the sweep), the
+    sweep or a single run by unwinding."""
+    if in_worker():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(err.exit_code)
+    sys.exit(err.exit_code)
