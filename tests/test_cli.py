@@ -75,13 +75,25 @@ def test_fusion_with_rgb_is_refused(fusion):
         (["-m", "fusion=none,early", "modality=rgb,d"], "error: fusion=early modality=rgb"),
         (["profile=laptop"], "error: unknown profile 'laptop'; choose from: cpu, paper, smoke"),
         (["data=trip_dataset"], "error: data.root is not set"),
+        (["train.iterations=0"], "error: train.iterations must be an integer >= 1, not 0"),
+        (["train.iterations=-5"], "error: train.iterations must be an integer >= 1, not -5"),
+        (["train.iterations=abc"], "error: train.iterations must be an integer >= 1, not 'abc'"),
+        (["train.val_every=0"], "error: train.val_every must be an integer >= 1, not 0"),
+        (["train.threads=abc"], "error: train.threads must be an integer >= 1 or null"),
+        (
+            ["fusion=late_overlay", "fusion.combine=max"],
+            "error: fusion.combine must be probabilities or scores, not 'max'",
+        ),
     ],
 )
-def test_impossible_choices_stop_with_one_line(args, expected):
-    proc = run_app(*args)
+def test_impossible_choices_stop_with_one_line(args, expected, tmp_path):
+    """Before any data is read or any run is created (the store is never made)."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = run_app(*args, f"tracking.uri={uri}", f"hydra.run.dir={tmp_path}/run")
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(expected), proc.stderr
+    assert not (tmp_path / "mlflow.db").exists()
 
 
 def test_real_layout_run_names_the_missing_root(tmp_path):

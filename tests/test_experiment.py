@@ -62,7 +62,8 @@ def test_multirun_builds_the_run_tree(eight):
     for run in approaches:
         assert run.info.status == "FINISHED"
         assert set(METRICS) <= set(run.data.metrics) and "val_loss" in run.data.metrics
-        for tag in ("git_commit", "git_dirty", "data_digest", "config_hash", "seed"):
+        tags = ("git_commit", "git_dirty", "data_digest", "config_hash", "resume_key", "seed")
+        for tag in (*tags, "code_fingerprint"):
             assert run.data.tags[tag], tag
         assert run.data.params["fusion.name"] == run.data.tags["fusion"]
         arts = {a.path for a in client.list_artifacts(run.info.run_id)}
@@ -282,13 +283,13 @@ def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     tracker = Tracker(uri, "exp")
-    with tracker.run("old", {"config_hash": "h1", "level": "approach"}):
+    with tracker.run("old", {"resume_key": "h1", "level": "approach"}):
         pass
-    with tracker.run("new", {"config_hash": "h1", "level": "approach"}) as newest:
+    with tracker.run("new", {"resume_key": "h1", "level": "approach"}) as newest:
         pass
-    with tracker.run("child", {"config_hash": "h2"}, parent=newest):
+    with tracker.run("child", {"resume_key": "h2"}, parent=newest):
         pass
-    with pytest.raises(RuntimeError), tracker.run("broken", {"config_hash": "h3"}):
+    with pytest.raises(RuntimeError), tracker.run("broken", {"resume_key": "h3"}):
         raise RuntimeError("boom")
     assert _finished_in_sqlite(uri, "exp", "h1") == (newest, "new")
     assert tracker.finished_run("h1").info.run_id == newest
@@ -297,3 +298,74 @@ def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
     assert experiment_exists(uri, "exp") and not experiment_exists(uri, "other")
     with pytest.raises(LookupError):
         _finished_in_sqlite("http://127.0.0.1:1", "exp", "h1")
+
+
+@pytest.mark.slow
+def test_a_changed_label_or_training_code_reruns_the_job(tmp_path, cache):
+    """Resume reuses a run only for the same config, data and code: one label file changed,
+    then one line of training code (in a copy of the project), and the job trains again."""
+    import shutil
+
+    import numpy as np
+    from scipy.io import loadmat, savemat
+
+    project = tmp_path / "project"
+    for name in ("trip_exp", "conf", "sweeps"):
+        shutil.copytree(PROJECT_ROOT / name, project / name, symlinks=True)
+    twin = tmp_path / "twin"
+    make = [sys.executable, "-m", "trip_exp.data", "synth", "--profile", "smoke"]
+    subprocess.run([*make, "--out", str(twin), "--no-hha"], cwd=project, check=True)
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    job = ["fusion=none", "modality=rgb", "profile=smoke", f"data.root={twin}"]
+    job += [f"tracking.uri={uri}", f"hydra.run.dir={tmp_path}/run"]
+
+    def outcome() -> str:
+        proc = subprocess.run(
+            [sys.executable, "-m", "trip_exp", *job],
+            cwd=project,
+            env={**os.environ, **cache},
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return "skipped" if "already finished as run" in proc.stdout else "trained"
+
+    assert outcome() == "trained"
+    assert outcome() == "skipped"
+    label = next(twin.glob("*/labels/*_objects.mat"))
+    mat = {k: v for k, v in loadmat(label).items() if not k.startswith("__")}
+    mat["binary_labels"] = np.where(mat["binary_labels"] > 0, 0, 1).astype(np.uint8)
+    savemat(label, mat)
+    assert outcome() == "trained"
+    assert outcome() == "skipped"
+    train = project / "trip_exp" / "train.py"
+    train.write_text(train.read_text() + "\n# one changed line\n")
+    assert outcome() == "trained"
+    assert len({r.data.tags["resume_key"] for r in runs_of(uri, "approach")}) == 3
+
+
+@pytest.mark.slow
+def test_two_sweeps_started_at_once_on_one_fresh_store(tmp_path, cache):
+    """Both sweeps' parents create the same fresh sqlite store at the same moment (MLflow's
+    schema migration must not race): both complete, every run once and FINISHED."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    sweeps = [("fusion=none", "modality=rgb,d"), ("fusion=early", "modality=d,hha")]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "trip_exp", "-m", *sweep, "profile=smoke", *JOBLIB]
+            + ["train.iterations=2", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/s{i}"],
+            cwd=PROJECT_ROOT,
+            env={**os.environ, **cache},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for i, sweep in enumerate(sweeps)
+    ]
+    outputs = [p.communicate(timeout=600)[0] for p in procs]
+    for proc, out in zip(procs, outputs, strict=True):
+        assert proc.returncode == 0 and "sweep: 2 FINISHED" in out, out[-3000:]
+    approaches = runs_of(uri, "approach")
+    names = sorted(r.info.run_name for r in approaches)
+    assert names == ["early-d", "early-hha", "none-d", "none-rgb"]
+    assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}

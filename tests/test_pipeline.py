@@ -118,11 +118,7 @@ def test_report_stage_depends_on_the_report_code():
         "import trip_exp.report, trip_exp.plots, trip_exp.tracking, trip_exp.evidence"
     )
     deps = stage_deps("report")
-    missing = sorted(
-        m
-        for m in used - {"trip_exp/__init__.py", "trip_exp/config.py", "trip_exp/tracking.py"}
-        if not covered(m, deps)
-    )
+    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
     assert not missing, f"dvc.yaml stage report runs {missing} but does not depend on them"
 
 
@@ -243,3 +239,16 @@ def test_the_readme_shows_the_committed_results():
 
 
 FUSIONS = ("None", "Early", "Late Overl.", "Mid", "Late Prop.", "Trivial")
+
+
+def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
+    """A change that makes `dvc repro` rerun a stage also makes its jobs rerun, not resume."""
+    from trip_exp.tracking import RESULT_CODE
+
+    code = {d for d in stage_deps("table1") if d.startswith("trip_exp/")} - {
+        "trip_exp/__main__.py",  # the job's plumbing: status files, messages
+        "trip_exp/callbacks.py",  # the receipt (a stage output), not a run's numbers
+        "trip_exp/config.py",
+        "trip_exp/tracking.py",
+    }
+    assert set(RESULT_CODE) == code

@@ -59,13 +59,14 @@ def main(cfg: DictConfig) -> None:
 
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
-    from .config import check_approach
+    from .config import check_approach, check_values
     from .tracking import already_finished, tracking_uri
 
     overrides = status["overrides"]
     multirun = hc.mode == RunMode.MULTIRUN
     try:
         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+        check_values(cfg)
         configured_root(cfg.data)  # cheap data checks before MLflow or torch
     except (ConfigError, DataError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -33,7 +33,10 @@ class SweepCallback(Callback):
         counts = {}
         for s in statuses:
             counts[s.get("status")] = counts.get(s.get("status"), 0) + 1
-        print("sweep: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+        if statuses:
+            print("sweep: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+        else:
+            print("sweep: dry run, nothing ran" if config.get("dry_run") else "sweep: no job ran")
         for s in bad:
             print(f"  {s['status']}: {' '.join(s['overrides'])}: {s.get('error', '')}")
         if config.get("receipt"):

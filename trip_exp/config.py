@@ -1,4 +1,5 @@
-"""Config checks a Hydra composition cannot make: which groups and combinations exist."""
+"""Config checks a Hydra composition cannot make: which groups and combinations exist, and
+values in range, all before any data is read or any run is created."""
 
 from __future__ import annotations
 
@@ -64,3 +65,25 @@ def check_overrides(args: list[str]) -> None:
             for modality in chosen.get("modality", ["rgb"] if model == "tripnet" else [None]):
                 if fusion is not None and modality is not None:
                     check_approach(fusion, modality, model)
+
+
+def _integer(cfg, key: str, low: int, optional: bool = False) -> None:
+    from omegaconf import OmegaConf
+
+    value = OmegaConf.select(cfg, key)
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        allowed = f"an integer >= {low}" + (" or null" if optional else "")
+        raise ConfigError(f"{key} must be {allowed}, not {value!r}")
+
+
+def check_values(cfg) -> None:
+    """The numbers and named choices a job needs, with one line naming the key when bad."""
+    _integer(cfg, "train.iterations", 1)
+    _integer(cfg, "train.val_every", 1)
+    _integer(cfg, "train.threads", 1, optional=True)
+    _integer(cfg, "seed", 0)
+    combine = cfg.fusion.get("combine")
+    if cfg.fusion.name == "late_overlay" and combine not in ("probabilities", "scores"):
+        raise ConfigError(f"fusion.combine must be probabilities or scores, not {combine!r}")

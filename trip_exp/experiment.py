@@ -250,25 +250,26 @@ def file_lock(name: str):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def overlay_sources(cfg, tracker, overrides, progress) -> tuple[dict[str, dict], float]:
+def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str, dict], float]:
     """Fold name -> fold run ids of the two single-modality approaches, and their mean
-    validation loss; runs an approach first when it has no finished run."""
-    from .tracking import config_hash
+    validation loss; runs an approach first when it has no finished run on this data and
+    code (`resume_key`)."""
+    from .tracking import resume_key
 
     found, val_losses = {}, []
     for role, modality in (("rgb", "rgb"), ("second", cfg.modality.name)):
         single = single_modality(cfg, modality)
-        chash = config_hash(single)
+        key = resume_key(single, roots)
         # Parallel overlay jobs need the same colour run: one trains it, the others wait.
-        with file_lock(f"single-{chash}"):
-            parent = tracker.finished_run(chash)
+        with file_lock(f"single-{key}"):
+            parent = tracker.finished_run(key)
             if parent is None:
                 print(f"late overlay: running fusion=none modality={modality} first")
                 extra = [*overrides, "fusion=none", f"modality={modality}"]
                 outcome = run(single, extra, progress)
                 if outcome.status not in ("FINISHED", "SKIPPED"):
                     raise RuntimeError(f"fusion=none modality={modality} ended {outcome.status}")
-                parent = tracker.finished_run(chash)
+                parent = tracker.finished_run(key)
         val_losses.append(parent.data.metrics.get("val_loss", np.nan))
         for child in tracker.children(parent.info.run_id):
             if child.info.status == "FINISHED":
@@ -307,7 +308,9 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         config_hash,
         experiment_name,
         git_state,
+        input_roots,
         provenance_tags,
+        resume_key,
         tracking_uri,
     )
 
@@ -315,16 +318,17 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
     chash = config_hash(cfg)
     name = describe(cfg)
+    weights = {} if cfg.fusion.name == "late_overlay" else start_weights(cfg)
+    root, folds, samples = load(cfg)
+    roots = input_roots(cfg, root)
+    key = resume_key(cfg, roots)  # config, data, code and weights: any change is a new run
     if cfg.resume:
-        done = tracker.finished_run(chash)
+        done = tracker.finished_run(key)
         if done is not None:
             print(f"{name}: already finished as run {done.info.run_id} (resume=false reruns it)")
             return ApproachOutcome("SKIPPED", done.info.run_id)
-    weights = {} if cfg.fusion.name == "late_overlay" else start_weights(cfg)
-    root, folds, samples = load(cfg)
     show_plan(cfg, root, folds)
-    roots = [root] + ([Path(cfg.data.hha_root)] if cfg.data.get("hha_root") else [])
-    tags = provenance_tags(cfg, roots, git := git_state(), chash) | {"level": "approach"}
+    tags = provenance_tags(cfg, roots, git := git_state(), chash, key) | {"level": "approach"}
     tags |= weight_tags(weights)
     outcome = ApproachOutcome("RUNNING")
     with tracker.run(name, tags) as run_id:
@@ -332,13 +336,14 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         tracker.log_provenance(run_id, cfg, overrides, {"git": git})
         sources, overlay_val = {}, None
         if cfg.fusion.name == "late_overlay":
-            sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress)
+            sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress, roots)
         results = []
         for k, fold in enumerate(folds, 1):
             fold_tags = tags | {
                 "level": "fold",
                 "fold": fold.name,
                 "config_hash": fold_hash(chash, fold),
+                "resume_key": fold_hash(key, fold),
             }
             desc = f"{name} fold {k}/{len(folds)} {fold.name}"
             with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:

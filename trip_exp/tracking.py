@@ -66,26 +66,47 @@ def experiment_name(cfg: DictConfig) -> str:
     return cfg.tracking.get("experiment") or f"trip_exp-{cfg.profile.name}-{cfg.data.name}"
 
 
+@contextmanager
+def store_lock(uri: str) -> Iterator[None]:
+    """For a local sqlite store: an exclusive lock between processes (flock on <db>.lock),
+    since processes creating a fresh store at once race MLflow's schema migration."""
+    if not uri.startswith("sqlite:///"):
+        yield
+        return
+    import fcntl
+
+    db = Path(uri.removeprefix("sqlite:///"))
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def ensure_experiment(uri: str, name: str) -> str:
-    """Create the store and the experiment if needed; safe when another process races us."""
+    """Create the store and the experiment if needed, under `store_lock`: any number of
+    processes and sweeps may start at once on a fresh store."""
     from mlflow.exceptions import MlflowException
 
-    client = client_for(uri)
-    exp = client.get_experiment_by_name(name)
-    if exp is not None:
-        return exp.experiment_id
-    location = None
-    if uri.startswith("sqlite:///"):
-        store = Path(uri.removeprefix("sqlite:///")).parent
-        location = (store / "mlartifacts" / name).as_uri()
-    try:
-        return client.create_experiment(name, artifact_location=location)
-    except MlflowException:
-        time.sleep(0.5)  # created by a parallel job in the meantime
+    with store_lock(uri):
+        client = client_for(uri)
         exp = client.get_experiment_by_name(name)
-        if exp is None:
-            raise
-        return exp.experiment_id
+        if exp is not None:
+            return exp.experiment_id
+        location = None
+        if uri.startswith("sqlite:///"):
+            store = Path(uri.removeprefix("sqlite:///")).parent
+            location = (store / "mlartifacts" / name).as_uri()
+        try:
+            return client.create_experiment(name, artifact_location=location)
+        except MlflowException:  # a server store: created by another client meanwhile
+            time.sleep(0.5)
+            exp = client.get_experiment_by_name(name)
+            if exp is None:
+                raise
+            return exp.experiment_id
 
 
 # --- provenance ------------------------------------------------------------------------------
@@ -105,6 +126,56 @@ def hashed_config(cfg: DictConfig) -> dict:
 def config_hash(cfg: DictConfig) -> str:
     text = json.dumps(hashed_config(cfg), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# The code whose change is a new result: the experiment stages' code deps in dvc.yaml (a test
+# keeps the two equal), and the pretraining code where nets are pretrained on demand.
+RESULT_CODE = (
+    "trip_exp/experiment.py",
+    "trip_exp/train.py",
+    "trip_exp/metrics.py",
+    "trip_exp/data/__init__.py",
+    "trip_exp/data/layout.py",
+    "trip_exp/data/folds.py",
+    "trip_exp/data/dataset.py",
+    "trip_exp/models",
+)
+TWIN_INIT_CODE = ("trip_exp/pretrain.py",)
+
+
+def code_fingerprint(paths=RESULT_CODE) -> str:
+    """sha256 over the named source files (folders: their .py files), 16 hex digits."""
+    base = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for name in paths:
+        path = base / name
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for f in files:
+            h.update(str(f.relative_to(base)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
+    """What a finished run is reused for: the same config hash, data (the content digest of
+    every input folder), code (`RESULT_CODE`) and starting weights (their content digest)."""
+    init = cfg.model.get("init")
+    weights = {}
+    if init == "weights":
+        for source, path in (cfg.model.get("weights") or {}).items():
+            if path and Path(path).is_file():
+                weights[source] = file_digest(Path(path))
+    parts = {
+        "config": config_hash(cfg),
+        "data": [data_digest(r) for r in roots],
+        "code": code_fingerprint(RESULT_CODE + (TWIN_INIT_CODE if init == "twin" else ())),
+        "weights": weights,
+    }
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def input_roots(cfg: DictConfig, root: Path) -> list[Path]:
+    """The data set, then any folder of derived inputs (HHA written beside it)."""
+    return [Path(root)] + ([Path(cfg.data.hha_root)] if cfg.data.get("hha_root") else [])
 
 
 def flat_params(cfg: DictConfig) -> dict[str, str]:
@@ -213,9 +284,9 @@ class Tracker:
         self.experiment_id = ensure_experiment(uri, experiment)
         self.client = client_for(uri)
 
-    def finished_run(self, chash: str, parent: str | None = None):
-        """The newest FINISHED run with this config hash (under `parent` when given)."""
-        filt = f"tags.config_hash = '{chash}' and attributes.status = 'FINISHED'"
+    def finished_run(self, key: str, parent: str | None = None):
+        """The newest FINISHED run with this resume key (under `parent` when given)."""
+        filt = f"tags.resume_key = '{key}' and attributes.status = 'FINISHED'"
         filt += f" and tags.`mlflow.parentRunId` = '{parent}'" if parent else ""
         runs = self.client.search_runs(
             [self.experiment_id], filt, max_results=1, order_by=["attributes.start_time DESC"]
@@ -291,23 +362,32 @@ class Tracker:
 
 
 def already_finished(cfg: DictConfig) -> tuple[str, str] | None:
-    """(run id, run name) of the FINISHED approach run with this config's hash, or None (also
-    when resume=false). Cheap: no torch, no data, and for a local sqlite store not even
-    MLflow, so a repeated sweep costs little more than Hydra's start-up."""
+    """(run id, run name) of the FINISHED approach run with this config's resume key, or None
+    (also when resume=false, or the twin is not generated yet). Cheap: no torch, the data
+    digest cached by file sizes and times, and for a local sqlite store not even MLflow, so a
+    repeated sweep costs little more than Hydra's start-up."""
+    from .data import existing_root
+
     if not cfg.resume:
         return None
-    uri, name, chash = tracking_uri(cfg), experiment_name(cfg), config_hash(cfg)
+    root = existing_root(cfg.data)
+    if root is None:
+        return None
+    roots = input_roots(cfg, root)
+    if not all(r.is_dir() for r in roots):
+        return None
+    uri, name, key = tracking_uri(cfg), experiment_name(cfg), resume_key(cfg, roots)
     try:
-        return _finished_in_sqlite(uri, name, chash)
+        return _finished_in_sqlite(uri, name, key)
     except LookupError:  # not a local sqlite store, or one this reader does not understand
-        run = Tracker(uri, name).finished_run(chash)
+        run = Tracker(uri, name).finished_run(key)
         return None if run is None else (run.info.run_id, run.info.run_name)
 
 
 _FINISHED_SQL = """
 SELECT r.run_uuid, r.name FROM runs r
 JOIN experiments e ON e.experiment_id = r.experiment_id
-JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'config_hash' AND h.value = ?
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'resume_key' AND h.value = ?
 WHERE e.name = ? AND e.lifecycle_stage = 'active' AND r.lifecycle_stage = 'active'
   AND r.status = 'FINISHED'
   AND NOT EXISTS (SELECT 1 FROM tags p WHERE p.run_uuid = r.run_uuid
@@ -345,23 +425,27 @@ def experiment_exists(uri: str, name: str) -> bool:
         return False
 
 
-def _finished_in_sqlite(uri: str, experiment: str, chash: str) -> tuple[str, str] | None:
+def _finished_in_sqlite(uri: str, experiment: str, key: str) -> tuple[str, str] | None:
     """The same look-up as `Tracker.finished_run`, read-only, straight from MLflow's sqlite
     tables. Raises LookupError whenever it cannot answer, so the caller asks MLflow."""
     if not experiment_exists(uri, experiment):
         raise LookupError(experiment)  # MLflow creates it
-    rows = _read_store(uri, _FINISHED_SQL, (chash, experiment))
+    rows = _read_store(uri, _FINISHED_SQL, (key, experiment))
     return rows[0] if rows else None
 
 
-def provenance_tags(cfg: DictConfig, roots: list[Path], git: dict, chash: str) -> dict[str, str]:
-    """`roots`: the data set, then any folder of derived inputs (HHA written beside it)."""
+def provenance_tags(
+    cfg: DictConfig, roots: list[Path], git: dict, chash: str, key: str
+) -> dict[str, str]:
+    """`roots`: the data set, then any folder of derived inputs (`input_roots`)."""
     digests = [data_digest(r) for r in roots]
     digest = (
         digests[0] if len(digests) == 1 else hashlib.sha256("".join(digests).encode()).hexdigest()
     )
     tags = {
         "config_hash": chash,
+        "resume_key": key,
+        "code_fingerprint": code_fingerprint(),
         "git_commit": git["commit"],
         "git_dirty": git["dirty"],
         "data_digest": digest,

@@ -1,6 +1,6 @@
 # @package _global_
 # Small enough for all of Table I (each approach's default point, nets pretrained on the
-# twin's rooms first) in about half an hour on a 2-core laptop CPU.
+# twin's rooms first) in under an hour on a 2-core laptop CPU.
 defaults:
   - override /optimiser: adam
 profile:
@@ -21,5 +21,6 @@ model:
   depth_from: d    # depth streams from the twin's depth net (from its HHA net they stay near
                    # the everything-is-trip predictor; see README); hha: the authors' rule
 train:
-  iterations: 300   # fine-tuning: the best snapshot falls at 100-300 (measured; README)
+  iterations: 600   # fine-tuning: at 300 the best snapshots of early RGB-HHA and mid RGB-D
+                    # fell at the end (measured; README); the best-validation snapshot is kept
   val_every: 25

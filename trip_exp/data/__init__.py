@@ -52,12 +52,28 @@ def data_root(data: DictConfig) -> Path:
     root = configured_root(data)
     if root is not None:
         return root
-    from .synthetic import TwinSpec, cached_twin
+    from .synthetic import cached_twin
+
+    return cached_twin(*_twin_spec(data))
+
+
+def existing_root(data: DictConfig) -> Path | None:
+    """The data set folder, or None for a twin not generated yet (nothing is generated)."""
+    root = configured_root(data)
+    if root is not None:
+        return root
+    from .synthetic import twin_folder
+
+    folder = twin_folder(*_twin_spec(data))
+    return folder if (folder / "twin.json").is_file() else None
+
+
+def _twin_spec(data: DictConfig):
+    from .synthetic import TwinSpec
 
     try:
         spec = TwinSpec(int(data.seed), int(data.height), int(data.width), tuple(data.frames))
     except ValueError as err:
         raise DataError(f"data: {err}") from None
     cache = Path(data.cache_dir)
-    cache = cache if cache.is_absolute() else PROJECT_ROOT / cache
-    return cached_twin(spec, cache)
+    return spec, cache if cache.is_absolute() else PROJECT_ROOT / cache

@@ -1001,14 +1001,18 @@ def _bar(it, total: int, show: bool):
     return progress_bar(it, total=total, desc="rendering the twin", unit="frame", show=show)
 
 
-def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:
-    """The twin for ``spec`` under ``cache_dir``, generated on first use. Its folder name holds
-    every parameter, so a changed parameter gives a new data set, never a stale one."""
+def twin_folder(spec: TwinSpec, cache_dir: Path) -> Path:
     frames = "-".join(map(str, spec.frames))
-    out = (
+    return (
         Path(cache_dir)
         / f"twin-v{SYNTH_VERSION}-seed{spec.seed}-{spec.height}x{spec.width}-{frames}"
     )
+
+
+def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:
+    """The twin for ``spec`` under ``cache_dir``, generated on first use. Its folder name holds
+    every parameter, so a changed parameter gives a new data set, never a stale one."""
+    out = twin_folder(spec, cache_dir)
     if (out / "twin.json").is_file():
         return out
     try:

@@ -259,7 +259,7 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
                 + " (pre-trained VGG16 weights need model.width=1)"
             )
         stream.load_state_dict(new, strict=False)
-        done.append(f"{where}: {len(new) // 2} layers from {key}")
+        done.append(f"{where}: {len(new) // 2} layers from {files[stream.source]}")
     for line in done:
         log.info(line)
     return done
