@@ -31,6 +31,6 @@ hydra:
   job:
     name: trip_exp
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}  # to the microsecond: jobs started in the same
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}  # second keep their own folders (status files)

@@ -23,6 +23,6 @@ hydra:
   job:
     name: pretrain
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-pretrain
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}-pretrain
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-pretrain
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}-pretrain

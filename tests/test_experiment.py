@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -223,7 +224,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_tracking_server_receives_a_run(tmp_path, cache):
+def start_server(tmp_path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     server = subprocess.Popen(
         [
@@ -247,16 +248,20 @@ def test_tracking_server_receives_a_run(tmp_path, cache):
         start_new_session=True,
     )
     url = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 90
+    while time.time() < deadline:
+        try:
+            urllib.request.urlopen(f"{url}/health", timeout=2)
+            return server, url
+        except OSError:
+            time.sleep(0.5)
+    os.killpg(server.pid, signal.SIGKILL)
+    pytest.fail("mlflow server did not start")
+
+
+def test_tracking_server_receives_a_run(tmp_path, cache):
+    server, url = start_server(tmp_path)
     try:
-        deadline = time.time() + 90
-        while time.time() < deadline:
-            try:
-                urllib.request.urlopen(f"{url}/health", timeout=2)
-                break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not start")
         proc = app(
             "tracking=server",
             f"tracking.uri={url}",
@@ -347,20 +352,21 @@ def test_a_changed_label_or_training_code_reruns_the_job(tmp_path, cache):
 @pytest.mark.slow
 def test_two_sweeps_started_at_once_on_one_fresh_store(tmp_path, cache):
     """Both sweeps' parents create the same fresh sqlite store at the same moment (MLflow's
-    schema migration must not race): both complete, every run once and FINISHED."""
+    schema migration must not race), in the same folder (the same second): both complete,
+    every run once and FINISHED, and each sweep lists its own jobs."""
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     sweeps = [("fusion=none", "modality=rgb,d"), ("fusion=early", "modality=d,hha")]
     procs = [
         subprocess.Popen(
             [sys.executable, "-m", "trip_exp", "-m", *sweep, "profile=smoke", *JOBLIB]
-            + ["train.iterations=2", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/s{i}"],
-            cwd=PROJECT_ROOT,
+            + ["train.iterations=2", f"tracking.uri={uri}"],
+            cwd=tmp_path,
             env={**os.environ, **cache},
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
         )
-        for i, sweep in enumerate(sweeps)
+        for sweep in sweeps
     ]
     outputs = [p.communicate(timeout=600)[0] for p in procs]
     for proc, out in zip(procs, outputs, strict=True):
@@ -369,3 +375,62 @@ def test_two_sweeps_started_at_once_on_one_fresh_store(tmp_path, cache):
     names = sorted(r.info.run_name for r in approaches)
     assert names == ["early-d", "early-hha", "none-d", "none-rgb"]
     assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
+    folders = sorted(tmp_path.glob("multirun/*/*"))
+    assert len(folders) == 2 and all(
+        len(list(f.glob("*/trip_exp_status.json"))) == 2 for f in folders
+    )
+
+
+def test_credentials_in_a_tracking_uri_are_never_logged(tmp_path):
+    from hydra import compose, initialize_config_dir
+
+    from trip_exp.config import CONF_DIR
+    from trip_exp.tracking import Tracker, flat_params, redact
+
+    secret = "tracking.uri=http://alice:s3cr3t-token@mlflow.example.org:5000"
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", ["profile=smoke", secret])
+    assert redact("http://alice:s3cr3t-token@host/x") == "http://***@host/x"
+    assert flat_params(cfg)["tracking.uri"] == "http://***@mlflow.example.org:5000"
+    tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "exp")
+    with tracker.run("r", {}) as run_id:
+        tracker.log_provenance(run_id, cfg, [secret], {"git": {"diff": ""}})
+    run = tracker.client.get_run(run_id)
+    logged = [*run.data.params.values()]
+    for name in ("config.yaml", "overrides.json"):
+        logged.append(Path(tracker.download(run_id, name, tmp_path)).read_text())
+    assert not [text for text in logged if "s3cr3t" in text]
+    assert any("***@mlflow.example.org" in text for text in logged)
+
+
+@pytest.mark.slow
+def test_a_tracking_server_killed_mid_run_ends_the_job_in_bounded_time(tmp_path, cache):
+    """The server dies while the job trains: the job's next MLflow call gives up within
+    tracking.timeout_s (all retries) and exits with one line naming the server."""
+    server, url = start_server(tmp_path)
+    job = subprocess.Popen(
+        [sys.executable, "-m", "trip_exp", "tracking=server", f"tracking.uri={url}"]
+        + ["fusion=none", "modality=rgb", "profile=smoke", "train.iterations=200"]
+        + ["tracking.timeout_s=20", f"hydra.run.dir={tmp_path}/run"],
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **cache},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not runs_of_safe(url, "fold"):
+            time.sleep(0.5)
+        assert runs_of_safe(url, "fold"), "the fold run never started"
+        os.killpg(server.pid, signal.SIGKILL)
+        killed = time.time()
+        _, err = job.communicate(timeout=120)
+        took = time.time() - killed
+    finally:
+        job.kill()
+        os.killpg(server.pid, signal.SIGKILL)
+    assert job.returncode == 2
+    lines = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and f"tracking server {url} unreachable" in lines[0], err[-2000:]
+    assert took < 20 + 30, f"{took:.0f} s after the server died"  # plus one fold's training

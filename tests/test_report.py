@@ -253,3 +253,12 @@ def test_dvc_repro_smoke_pipeline(tmp_path):
 @pytest.mark.slow
 def test_dvc_repro_smoke_pipeline_with_the_papers_grid(tmp_path):
     run_pipeline(tmp_path, grid=True)
+
+
+def test_report_reads_the_profiles_experiment_by_default(tmp_path, capsys):
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    Tracker(uri, "trip_exp-cpu-synthetic")
+    out = str(tmp_path / "r")
+    assert report_main(["--tracking-uri", uri, "--profile", "smoke", "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert "no experiment 'trip_exp-smoke-synthetic'" in err and "trip_exp-cpu-synthetic" in err

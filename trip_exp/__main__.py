@@ -26,7 +26,7 @@ USER_ERRORS = (ConfigError, DataError, ValueError)
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
-    from .tracking import experiment_name
+    from .tracking import experiment_name, redact
 
     if outcome.status == "SKIPPED":
         return
@@ -41,7 +41,7 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
     if uri.startswith("sqlite:"):
         print(f"browse: mlflow ui --backend-store-uri {uri}   (then http://127.0.0.1:5000)")
     else:
-        print(f"browse: {uri}")
+        print(f"browse: {redact(uri)}")
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
@@ -60,7 +60,14 @@ def main(cfg: DictConfig) -> None:
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     from .config import check_approach, check_values
-    from .tracking import already_finished, tracking_uri
+    from .tracking import (
+        TrackingError,
+        already_finished,
+        bound_tracking,
+        check_store,
+        tracking_failure,
+        tracking_uri,
+    )
 
     overrides = status["overrides"]
     multirun = hc.mode == RunMode.MULTIRUN
@@ -68,7 +75,9 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
         check_values(cfg)
         configured_root(cfg.data)  # cheap data checks before MLflow or torch
-    except (ConfigError, DataError) as err:
+        check_store(tracking_uri(cfg))
+        bound_tracking(cfg)
+    except (ConfigError, DataError, TrackingError) as err:
         print(f"error: {err}", file=sys.stderr)
         out.write_text(json.dumps(status | {"status": "FAILED", "error": str(err)}))
         if not multirun:
@@ -87,7 +96,16 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         import torch
 
         torch.set_num_threads(int(cfg.train.threads))
-    done = already_finished(cfg)
+    try:
+        done = already_finished(cfg)
+    except Exception as err:
+        if (failure := tracking_failure(err, tracking_uri(cfg))) is None:
+            raise
+        print(f"error: {failure}", file=sys.stderr)
+        out.write_text(json.dumps(status | {"status": "FAILED", "error": str(failure)}))
+        if not multirun:
+            sys.exit(2)
+        return
     if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
         run_id, run_name = done
         print(f"{run_name}: already finished as run {run_id} (resume=false reruns it)")
@@ -107,13 +125,18 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         status |= {"status": "FAILED", "error": str(err)}
         print(f"error: {err}", file=sys.stderr)
         code = 2
-    except Exception as err:  # a bug: logged in full in the run's error.txt
-        status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
-        print(
-            f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
-            file=sys.stderr,
-        )
-        code = 1
+    except Exception as err:
+        if (failure := tracking_failure(err, tracking_uri(cfg))) is not None:
+            status |= {"status": "FAILED", "error": str(failure)}
+            print(f"error: {failure}", file=sys.stderr)
+            code = 2
+        else:  # a bug: logged in full in the run's error.txt
+            status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
+            print(
+                f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
+                file=sys.stderr,
+            )
+            code = 1
     out.write_text(json.dumps(status))
     if code and not multirun:
         sys.exit(code)

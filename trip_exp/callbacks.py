@@ -19,10 +19,10 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         from .tracking import ensure_experiment, experiment_exists, experiment_name, tracking_uri
 
-        mark_sweep_process()
+        uri, name = tracking_uri(config), experiment_name(config)
+        mark_sweep_process(uri, name)
         stop_on_signals()
         follow_parent()
-        uri, name = tracking_uri(config), experiment_name(config)
         if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
             ensure_experiment(uri, name)
 
@@ -65,7 +65,7 @@ class StoreCallback(Callback):
         from .pretrain import experiment_name
         from .tracking import ensure_experiment, tracking_uri
 
-        mark_sweep_process()
+        mark_sweep_process(tracking_uri(config), experiment_name(config))
         stop_on_signals()
         follow_parent()
         ensure_experiment(tracking_uri(config), experiment_name(config))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import sys
 from pathlib import Path
 
@@ -289,6 +290,8 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
         "seed": str(seed),
         "git_commit": git["commit"],
         "git_dirty": git["dirty"],
+        "host": platform.node(),
+        "pid": str(os.getpid()),
     } | {f"version.{k}": v for k, v in library_versions().items()}
     with tracker.run(f"pretrain-{modality}", tags) as run_id:
         tracker.client.log_dict(run_id, s, "spec.json")

@@ -634,7 +634,16 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="MLflow store (default: $MLFLOW_TRACKING_URI, else ./mlflow.db)",
     )
-    parser.add_argument("--experiment", default="trip_exp-cpu-synthetic")
+    parser.add_argument(
+        "--profile", default="cpu", help="the profile whose runs to report (default: cpu)"
+    )
+    parser.add_argument("--data", default="synthetic", help="the data set (default: synthetic)")
+    parser.add_argument(
+        "--experiment",
+        default=None,
+        help="MLflow experiment (default: trip_exp-<profile>-<data>, what `python -m trip_exp` "
+        "logs to; dvc repro logs to dvc-<profile>)",
+    )
     parser.add_argument("--out", type=Path, default=PROJECT_ROOT / "results")
     parser.add_argument(
         "--receipts",
@@ -647,7 +656,8 @@ def main(argv: list[str] | None = None) -> int:
 
     uri = args.tracking_uri or default_uri()
     try:
-        rows = write_report(uri, args.experiment, args.out, args.receipts)
+        experiment = args.experiment or f"trip_exp-{args.profile}-{args.data}"
+        rows = write_report(uri, experiment, args.out, args.receipts)
     except ReportError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

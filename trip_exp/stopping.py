@@ -4,10 +4,12 @@ stops within seconds, every run it had open ends KILLED, and nothing looks finis
 Hydra's joblib launcher runs the jobs in loky worker processes, which outlive a killed sweep
 process and keep training. So the sweep process is the one that stops them: on SIGINT or
 SIGTERM it sends SIGTERM to its workers, gives them `GRACE_S` to end their runs KILLED, kills
-what is left and unwinds (Hydra's `on_multirun_end` never runs, so no receipt is written, and
-joblib removes its /dev/shm folders). A signal that reaches one worker stops the whole sweep the
-same way. A worker, and the command of a `dvc repro` stage, also follow their parent: when it
-dies (even by SIGKILL, or `dvc repro` by SIGTERM) they get SIGTERM.
+what is left, ends KILLED any run a killed worker left open (loky kills every worker as soon
+as one exits, which can cut another short while it ends its runs) and unwinds: Hydra's
+`on_multirun_end` never runs, so no receipt is written, and joblib removes its /dev/shm
+folders. A signal that reaches one worker stops the whole sweep the same way. A worker, and
+the command of a `dvc repro` stage, also follow their parent: when it dies (even by SIGKILL,
+or `dvc repro` by SIGTERM) they get SIGTERM.
 """
 
 from __future__ import annotations
@@ -89,6 +91,10 @@ def _on_signal(signum, frame) -> None:
             pass
     else:
         stop_workers(signal.Signals(signum).name)
+        if _tracked is not None:  # a worker killed before it could end its runs
+            from .tracking import close_dead_runs
+
+            close_dead_runs(*_tracked)
     raise Killed(signum)
 
 
@@ -100,9 +106,15 @@ def stop_on_signals() -> None:
         signal.signal(s, _on_signal)
 
 
-def mark_sweep_process() -> None:
-    """This process runs a multirun: the jobs it starts know whom to tell about a signal."""
+_tracked: tuple[str, str] | None = None  # the sweep's MLflow store and experiment
+
+
+def mark_sweep_process(uri: str, experiment: str) -> None:
+    """This process runs a multirun logging to `experiment`: the jobs it starts know whom to
+    tell about a signal, and it knows where their runs are."""
+    global _tracked
     os.environ[SWEEP_PID] = str(os.getpid())
+    _tracked = (uri, experiment)
 
 
 def in_worker() -> bool:

@@ -12,7 +12,9 @@ import hashlib
 import json
 import os
 import platform
+import re
 import subprocess
+import sys
 import tempfile
 import time
 import traceback
@@ -45,6 +47,57 @@ def tracking_uri(cfg: DictConfig) -> str:
     return cfg.tracking.get("uri") or default_uri()
 
 
+class TrackingError(RuntimeError):
+    """The MLflow store cannot be reached or written; the message names it."""
+
+
+def bound_tracking(cfg: DictConfig) -> None:
+    """Give an unreachable tracking server `tracking.timeout_s` (all retries together), not
+    MLflow's default of several minutes; an explicit MLFLOW_HTTP_REQUEST_* variable wins.
+    Set before MLflow's first request, so the job's workers inherit it too."""
+    budget = float(cfg.tracking.get("timeout_s") or 60)
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
+    # three attempts of at most a quarter each, and 1 + 2 s of back-off between them
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", str(max(1, int(budget / 4))))
+
+
+def check_store(uri: str) -> None:
+    """A local sqlite store must be writable: one line naming the path, before any run."""
+    if not uri.startswith("sqlite:///"):
+        return
+    db = Path(uri.removeprefix("sqlite:///"))
+    folder = next((p for p in [db.parent, *db.parent.parents] if p.exists()), None)
+    if db.exists() and not os.access(db, os.W_OK):
+        raise TrackingError(f"tracking store {db} is not writable")
+    if folder is not None and not folder.is_dir():
+        raise TrackingError(f"tracking store {db}: {folder} is not a folder")
+    if not db.exists() and (folder is None or not os.access(folder, os.W_OK | os.X_OK)):
+        raise TrackingError(f"tracking store {db}: cannot create it in {folder}")
+
+
+def tracking_failure(err: BaseException, uri: str) -> TrackingError | None:
+    """`err` as a one-line TrackingError when it is MLflow failing to reach or write the
+    store (not a bug of ours), else None."""
+    from mlflow.exceptions import MlflowException
+
+    if isinstance(err, TrackingError):
+        return err
+    reachable = ("Max retries exceeded", "Connection refused", "timed out", "API request to")
+    text = str(err)
+    if isinstance(err, MlflowException) and any(r in text for r in reachable):
+        return TrackingError(
+            f"tracking server {redact(uri)} unreachable: {text.splitlines()[0][:200]}"
+        )
+    if isinstance(err, (MlflowException, OSError)) and (
+        "readonly database" in text or "disk" in text.lower() or "No space left" in text
+    ):
+        return TrackingError(
+            f"tracking store {redact(uri)} cannot be written: {text.splitlines()[0][:200]}"
+        )
+    return None
+
+
 _CLIENTS: dict = {}
 
 
@@ -57,6 +110,8 @@ def client_for(uri: str):
 
         for name in ("mlflow.store.db.utils", "alembic"):  # table creation chatter
             logging.getLogger(name).setLevel(logging.WARNING)
+        # each retry of an unreachable server; the job names the server once when it gives up
+        logging.getLogger("urllib3.connectionpool").setLevel(logging.ERROR)
         os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
         _CLIENTS[uri] = MlflowClient(tracking_uri=uri)
     return _CLIENTS[uri]
@@ -178,6 +233,14 @@ def input_roots(cfg: DictConfig, root: Path) -> list[Path]:
     return [Path(root)] + ([Path(cfg.data.hha_root)] if cfg.data.get("hha_root") else [])
 
 
+_USERINFO = re.compile(r"(?<=://)[^/\s@]+@")
+
+
+def redact(text: str) -> str:
+    """A URI's user name and password (`http://user:token@host`) replaced by `***`."""
+    return _USERINFO.sub("***@", text)
+
+
 def flat_params(cfg: DictConfig) -> dict[str, str]:
     out: dict[str, str] = {}
 
@@ -186,7 +249,7 @@ def flat_params(cfg: DictConfig) -> dict[str, str]:
             for k, v in node.items():
                 walk(v, f"{prefix}{k}.")
         else:
-            out[prefix[:-1]] = str(node)[:6000]
+            out[prefix[:-1]] = redact(str(node))[:6000]
 
     data = OmegaConf.to_container(cfg, resolve=True)
     data.pop("hydra", None)
@@ -277,12 +340,14 @@ def library_versions() -> dict[str, str]:
 
 
 class Tracker:
-    """One client on one experiment; creates runs and logs to them."""
+    """One client on one experiment; creates runs and logs to them. Opening it ends the
+    experiment's runs whose process is gone (`close_dead_runs`)."""
 
     def __init__(self, uri: str, experiment: str):
         self.uri = uri
         self.experiment_id = ensure_experiment(uri, experiment)
         self.client = client_for(uri)
+        close_dead_runs(uri, experiment)
 
     def finished_run(self, key: str, parent: str | None = None):
         """The newest FINISHED run with this resume key (under `parent` when given)."""
@@ -314,12 +379,20 @@ class Tracker:
             self._end(run_id, "KILLED", f"{type(err).__name__}: {err}")
             raise
         except BaseException as err:
+            if tracking_failure(err, self.uri) is not None:  # ending it would fail the same way
+                raise
             self._end(run_id, "FAILED", f"{type(err).__name__}: {err}", traceback.format_exc())
             raise
         else:
             self.client.set_terminated(run_id, "FINISHED")
 
     def _end(self, run_id: str, status: str, message: str, trace: str = "") -> None:
+        if status == "KILLED":  # one quick try: a stop must not wait out a server's retries
+            with _env(MLFLOW_HTTP_REQUEST_MAX_RETRIES="0", MLFLOW_HTTP_REQUEST_TIMEOUT="5"):
+                return self._end_now(run_id, status, message, trace)
+        self._end_now(run_id, status, message, trace)
+
+    def _end_now(self, run_id: str, status: str, message: str, trace: str) -> None:
         try:
             self.client.set_tag(run_id, "error", message[:5000])
             if trace:
@@ -334,8 +407,8 @@ class Tracker:
         params = [Param(k, v) for k, v in flat_params(cfg).items()]
         for i in range(0, len(params), 100):
             c.log_batch(run_id, params=params[i : i + 100])
-        c.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-        c.log_dict(run_id, {"overrides": list(overrides)}, "overrides.json")
+        c.log_text(run_id, redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
+        c.log_dict(run_id, {"overrides": [redact(o) for o in overrides]}, "overrides.json")
         if provenance["git"]["diff"]:
             c.log_text(run_id, provenance["git"]["diff"], "git.diff")
 
@@ -434,6 +507,71 @@ def _finished_in_sqlite(uri: str, experiment: str, key: str) -> tuple[str, str] 
     return rows[0] if rows else None
 
 
+_RUNNING_SQL = """
+SELECT r.run_uuid, r.start_time, p.value FROM runs r
+JOIN experiments e ON e.experiment_id = r.experiment_id
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
+JOIN tags p ON p.run_uuid = r.run_uuid AND p.key = 'pid'
+WHERE e.name = ? AND e.lifecycle_stage = 'active' AND r.status = 'RUNNING'
+  AND r.lifecycle_stage = 'active'
+"""
+
+
+def _process_gone(pid: int, started_ms: int) -> bool:
+    """Whether the process that started a run at `started_ms` is gone (its pid free, or
+    taken by a process started later)."""
+    import psutil
+
+    try:
+        proc = psutil.Process(pid)
+        return (
+            proc.status() == psutil.STATUS_ZOMBIE or proc.create_time() * 1000 > started_ms + 2000
+        )
+    except psutil.NoSuchProcess:
+        return True
+    except psutil.Error:
+        return False
+
+
+def dead_runs(uri: str, experiment: str) -> list[str]:
+    """RUNNING runs of `experiment` started on this host by a process that is gone (killed
+    by SIGKILL or the OOM killer, or stopped before it could end them)."""
+    host = platform.node()
+    try:
+        rows = _read_store(uri, _RUNNING_SQL, (host, experiment))
+    except LookupError:  # not a local sqlite store: ask MLflow
+        client = client_for(uri)
+        exp = client.get_experiment_by_name(experiment)
+        if exp is None:
+            return []
+        runs = client.search_runs(
+            [exp.experiment_id],
+            f"attributes.status = 'RUNNING' and tags.host = '{host}'",
+            max_results=1000,
+        )
+        rows = [(r.info.run_id, r.info.start_time, r.data.tags.get("pid", "")) for r in runs]
+    return [
+        run_id
+        for run_id, started, pid in rows
+        if pid.isdigit() and int(pid) != os.getpid() and _process_gone(int(pid), started or 0)
+    ]
+
+
+def close_dead_runs(uri: str, experiment: str) -> int:
+    """End `dead_runs` KILLED, with an `error` tag saying why; how many there were."""
+    gone = dead_runs(uri, experiment)
+    if gone:
+        client = client_for(uri)
+        for run_id in gone:
+            client.set_tag(run_id, "error", "killed: its process ended without closing the run")
+            client.set_terminated(run_id, "KILLED")
+        print(
+            f"{experiment}: marked {len(gone)} run(s) KILLED whose process on this host is gone",
+            file=sys.stderr,
+        )
+    return len(gone)
+
+
 def provenance_tags(
     cfg: DictConfig, roots: list[Path], git: dict, chash: str, key: str
 ) -> dict[str, str]:
@@ -461,6 +599,20 @@ def provenance_tags(
     }
     tags.update({f"version.{k}": v for k, v in library_versions().items()})
     return tags
+
+
+@contextmanager
+def _env(**values: str) -> Iterator[None]:
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def temp_dir():

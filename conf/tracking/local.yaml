@@ -2,3 +2,4 @@
 name: local
 uri: null
 experiment: null   # null: trip_exp-<profile>-<data>
+timeout_s: 60      # an unreachable server: give up after this long (all retries), naming it
