@@ -221,24 +221,12 @@ def test_committed_results_match_the_committed_code():
 
 
 def test_the_readme_shows_the_committed_results():
-    """The README's results section quotes results/ as they are: every Table I row, and every
-    claim's estimate and verdict (its prose is abridged there, its numbers are not)."""
+    """The README's results section is `python -m trip_exp.readme`'s rendering of results/."""
+    from trip_exp.readme import END, START, section
+
     readme = (PROJECT_ROOT / "README.md").read_text()
-    section = readme.split("<!-- results:start -->")[1].split("<!-- results:end -->")[0]
-    rows = [line for line in section.splitlines() if line.startswith("| ")]
-    table1 = (PROJECT_ROOT / "results" / "table1.md").read_text()
-    ours = [line for line in table1.splitlines() if line.startswith("| ") and "MLflow" not in line]
-    assert [r for r in rows if r.split("|")[1].strip() in FUSIONS] == ours
-
-    def estimates(lines):  # a claim's "ours [CI]" and verdict cells
-        return [tuple(c.strip() for c in line.split("|")[-3:-1]) for line in lines if "**" in line]
-
-    claims = (PROJECT_ROOT / "results" / "claims.md").read_text().splitlines()
-    quoted = [r for r in rows if r.split("|")[2].strip().startswith(("V-", "VI"))]
-    assert estimates(quoted) == estimates([c for c in claims if c.startswith("| ")])
-
-
-FUSIONS = ("None", "Early", "Late Overl.", "Mid", "Late Prop.", "Trivial")
+    quoted = START + readme.split(START)[1].split(END)[0] + END
+    assert quoted == section(PROJECT_ROOT / "results"), "run `python -m trip_exp.readme`"
 
 
 def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
