@@ -236,7 +236,7 @@ def run_pipeline(tmp_path, grid: bool):
 def test_dvc_repro_smoke_pipeline(tmp_path):
     repo = run_pipeline(tmp_path, grid=False)
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["fused"]["mid_hha"]["overrides"] = "fusion=mid modality=hha fusion.at=fc6"
+    params["table1"]["mid"]["modality"] = "hha"  # one fusion's entry changes
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     changed = dvc(repo, "repro")
     assert changed.returncode == 0, changed.stderr[-3000:]
@@ -245,7 +245,7 @@ def test_dvc_repro_smoke_pipeline(tmp_path):
         for line in changed.stdout.splitlines()
         if line.startswith("Running stage")
     }
-    assert ran == {"fused@mid_hha", "report"}, changed.stdout
+    assert ran == {"table1@mid", "report"}, changed.stdout
     shown = dvc(repo, "metrics", "show", "--json")
     assert shown.returncode == 0 and "table1" in shown.stdout
 
