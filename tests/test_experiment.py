@@ -259,6 +259,7 @@ def start_server(tmp_path) -> tuple[subprocess.Popen, str]:
     pytest.fail("mlflow server did not start")
 
 
+@pytest.mark.slow  # about 30 s: keeps the default run under 5 min on 2 cores
 def test_tracking_server_receives_a_run(tmp_path, cache):
     server, url = start_server(tmp_path)
     try:
