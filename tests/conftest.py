@@ -101,6 +101,26 @@ def run_app(*args, env=None, **kw):
     )
 
 
+def start_app(*args, env=None, cwd=None, **kw):
+    """`python -m trip_exp ARGS` started in the background (from the project root unless
+    `cwd`), its output piped as text."""
+    import os
+    import subprocess
+    import sys
+
+    from trip_exp.config import PROJECT_ROOT
+
+    return subprocess.Popen(
+        [sys.executable, "-m", "trip_exp", *args],
+        cwd=cwd or PROJECT_ROOT,
+        env={**os.environ, **(env or {})},
+        stdout=subprocess.PIPE,
+        stderr=kw.pop("stderr", subprocess.PIPE),
+        text=True,
+        **kw,
+    )
+
+
 @pytest.fixture(autouse=True, scope="session")
 def private_mlflow_store(tmp_path_factory):
     """Runs the tests start (and their subprocesses) log to a store of their own, never the

@@ -15,6 +15,7 @@ from types import SimpleNamespace
 
 import pytest
 from conftest import run_app as app
+from conftest import start_app
 from mlflow.tracking import MlflowClient
 
 from trip_exp.config import PROJECT_ROOT
@@ -358,14 +359,16 @@ def test_two_sweeps_started_at_once_on_one_fresh_store(tmp_path, cache):
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     sweeps = [("fusion=none", "modality=rgb,d"), ("fusion=early", "modality=d,hha")]
     procs = [
-        subprocess.Popen(
-            [sys.executable, "-m", "trip_exp", "-m", *sweep, "profile=smoke", *JOBLIB]
-            + ["train.iterations=2", f"tracking.uri={uri}"],
+        start_app(
+            "-m",
+            *sweep,
+            "profile=smoke",
+            *JOBLIB,
+            "train.iterations=2",
+            f"tracking.uri={uri}",
+            env=cache,
             cwd=tmp_path,
-            env={**os.environ, **cache},
-            stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
-            text=True,
         )
         for sweep in sweeps
     ]
@@ -409,15 +412,16 @@ def test_a_tracking_server_killed_mid_run_ends_the_job_in_bounded_time(tmp_path,
     """The server dies while the job trains: the job's next MLflow call gives up within
     tracking.timeout_s (all retries) and exits with one line naming the server."""
     server, url = start_server(tmp_path)
-    job = subprocess.Popen(
-        [sys.executable, "-m", "trip_exp", "tracking=server", f"tracking.uri={url}"]
-        + ["fusion=none", "modality=rgb", "profile=smoke", "train.iterations=200"]
-        + ["tracking.timeout_s=20", f"hydra.run.dir={tmp_path}/run"],
-        cwd=PROJECT_ROOT,
-        env={**os.environ, **cache},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    job = start_app(
+        "tracking=server",
+        f"tracking.uri={url}",
+        "fusion=none",
+        "modality=rgb",
+        "profile=smoke",
+        "train.iterations=200",
+        "tracking.timeout_s=20",
+        f"hydra.run.dir={tmp_path}/run",
+        env=cache,
     )
     try:
         deadline = time.time() + 120
