@@ -122,6 +122,21 @@ def start_app(*args, env=None, cwd=None, **kw):
 
 
 @pytest.fixture(autouse=True, scope="session")
+def private_data_cache(tmp_path_factory):
+    """Twins and pretrained nets the tests make (also in their subprocesses) go to a folder of
+    their own, never the project's data/cache/."""
+    import os
+
+    old = os.environ.get("TRIP_EXP_DATA")
+    os.environ["TRIP_EXP_DATA"] = str(tmp_path_factory.mktemp("data-cache"))
+    yield
+    if old is None:
+        os.environ.pop("TRIP_EXP_DATA", None)
+    else:
+        os.environ["TRIP_EXP_DATA"] = old
+
+
+@pytest.fixture(autouse=True, scope="session")
 def private_mlflow_store(tmp_path_factory):
     """Runs the tests start (and their subprocesses) log to a store of their own, never the
     project's mlflow.db."""
