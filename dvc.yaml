@@ -32,6 +32,7 @@ stages:
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - trip_exp/pretrain.py
+      - trip_exp/schema.py
       - trip_exp/callbacks.py
       - trip_exp/data
       - trip_exp/models
@@ -60,6 +61,7 @@ stages:
         - data/pretrained
         - trip_exp/__main__.py
         - trip_exp/config.py
+        - trip_exp/schema.py
         - trip_exp/callbacks.py
         - trip_exp/experiment.py
         - trip_exp/train.py
@@ -94,6 +96,7 @@ stages:
       - data/pretrained
       - trip_exp/__main__.py
       - trip_exp/config.py
+      - trip_exp/schema.py
       - trip_exp/callbacks.py
       - trip_exp/experiment.py
       - trip_exp/train.py

@@ -1,6 +1,7 @@
 # trip_exp: one approach of the paper (fusion x modality) over its cross-validation folds.
 # Groups: fusion, modality, model, data, folds, profile. `python -m trip_exp --help` lists them.
 defaults:
+  - schema_config
   - _self_
   - fusion: late_prop
   - modality: hha

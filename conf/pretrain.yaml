@@ -1,6 +1,7 @@
 # python -m trip_exp.pretrain: the twin-pretrained FCN-32s of one modality (rgb or hha), the
 # CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
 defaults:
+  - schema_pretrain
   - _self_
   - modality: rgb
   - model: fcn32s_vgg16

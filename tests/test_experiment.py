@@ -439,3 +439,65 @@ def test_a_tracking_server_killed_mid_run_ends_the_job_in_bounded_time(tmp_path,
     lines = [line for line in err.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and f"tracking server {url} unreachable" in lines[0], err[-2000:]
     assert took < 20 + 30, f"{took:.0f} s after the server died"  # plus one fold's training
+
+
+FULL_DISK = """
+import errno, runpy, sqlite3, sys
+from mlflow.store.artifact.local_artifact_repo import LocalArtifactRepository
+
+def full(self, local_file, artifact_path=None):
+    raise OSError(errno.ENOSPC, "No space left on device", self.artifact_dir)
+
+LocalArtifactRepository.log_artifact = full
+if sys.argv[1] == "store-full-too":
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    def store_full(self, *args, **kwargs):
+        raise sqlite3.OperationalError("database or disk is full")
+
+    SqlAlchemyStore.set_tag = SqlAlchemyStore.update_run_info = store_full
+sys.argv = ["trip_exp", *sys.argv[2:]]
+runpy.run_module("trip_exp", run_name="__main__")
+"""
+
+
+@pytest.mark.parametrize("store", ["writable", "store-full-too"])
+def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, cache, store):
+    """Artifacts cannot be written: the runs end FAILED. When the store cannot take the end
+    either, the one line lists the runs left RUNNING, and the experiment's next run ends
+    them KILLED (their process is gone)."""
+    from trip_exp.tracking import Tracker
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            FULL_DISK,
+            store,
+            "fusion=none",
+            "modality=rgb",
+            "profile=smoke",
+            "model.init=msra",
+            f"tracking.uri={uri}",
+            f"hydra.run.dir={tmp_path}/run",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+        env={**os.environ, **cache},
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and lines[-1].startswith("error: disk full"), proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr and "error.txt" not in proc.stderr
+    runs = runs_of(uri)
+    assert runs
+    if store == "writable":
+        assert {r.info.status for r in runs} == {"FAILED"}
+        assert all("No space left" in r.data.tags["error"] for r in runs)
+    else:
+        assert {r.info.status for r in runs} == {"RUNNING"}
+        assert "left RUNNING" in lines[-1]
+        assert all(r.info.run_id in lines[-1] for r in runs)
+        Tracker(uri, EXPERIMENT)
+        assert {r.info.status for r in runs_of(uri)} == {"KILLED"}

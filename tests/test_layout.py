@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.io
-from conftest import SEQS, H, W, make_dataset, write_frame
+from conftest import SEQS, H, W, make_dataset, object_struct, write_frame
 
 from trip_exp.data import DataError, discover, iter_frames, read_frame
 
@@ -227,3 +227,64 @@ def test_inspect_broken_data_set_exits_non_zero(dataset):
     assert proc.returncode != 0
     assert proc.stderr.strip().splitlines()[-1].startswith("error: colour frame")
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("colour", [None, "Colour", "color"])
+def test_a_sequence_without_its_colour_folder_is_named_not_dropped(dataset, colour):
+    """Dropped silently, the by-floor cross-validation would have one fold fewer."""
+    root, _ = dataset
+    seq = root / SEQS[1]
+    if colour is None:
+        shutil.rmtree(seq / "colour")
+    else:
+        (seq / "colour").rename(seq / colour)
+    with pytest.raises(DataError, match=f"{SEQS[1]} has no 'colour/' folder") as err:
+        discover(root)
+    assert "\n" not in str(err.value)
+    (root / "notes").mkdir()  # a folder that is no sequence at all is not one
+    (root / ".git" / "depth").mkdir(parents=True)
+
+
+def test_folders_that_are_no_sequence_are_ignored(dataset):
+    root, _ = dataset
+    (root / "notes").mkdir()
+    (root / ".dvc" / "labels").mkdir(parents=True)
+    assert [s.name for s in discover(root)] == sorted(SEQS)
+
+
+def test_eight_bit_depth_is_refused_unless_its_unit_is_given(tmp_path):
+    write_frame(tmp_path / "a", "0001-1", "1", depth_mm=np.full((H, W), 200, np.uint8))
+    f = discover(tmp_path)[0].frames[0]
+    with pytest.raises(DataError, match=r"depthimg_0001-1_1.png is 8-bit depth.*depth8_unit_m"):
+        read_frame(f, 0.001)
+    assert read_frame(f, 0.001, depth8_unit_m=0.02).depth[3, 3] == pytest.approx(4.0)
+    with pytest.raises(DataError, match="8-bit depth"):
+        read_all(tmp_path)
+    assert read_all(tmp_path, depth8_unit_m=0.02)[0].depth.max() == pytest.approx(4.0)
+
+
+def test_negative_label_values_are_refused(tmp_path):
+    paths = write_frame(tmp_path / "a", "0001-1", "1", struct=False)
+    labels = np.zeros((H, W), np.int16)
+    labels[2:4, 2:4] = -1
+    scipy.io.savemat(paths["label"], {"binary_labels": labels})
+    with pytest.raises(DataError, match=r"_objects.mat has negative values \(min -1\)"):
+        read_frame(discover(tmp_path)[0].frames[0], 0.001)
+
+
+def test_objects_of_the_wrong_shape_are_refused_not_replaced(tmp_path):
+    """Falling back to connected components would silently change the object detection rate."""
+    paths = write_frame(tmp_path / "a", "0001-1", "1")
+    labels = scipy.io.loadmat(paths["label"])["binary_labels"]
+    wrong = np.zeros((W, H), np.uint8)  # transposed masks
+    wrong[3:5, 2:4] = 1
+    scipy.io.savemat(paths["label"], {"binary_labels": labels, "objects": object_struct([wrong])})
+    with pytest.raises(DataError, match=rf"'objects' in .* shape \({W}, {H}\).*\({H}, {W}\)"):
+        read_frame(discover(tmp_path)[0].frames[0], 0.001)
+
+
+def test_empty_objects_fall_back_to_connected_components(tmp_path):
+    paths = write_frame(tmp_path / "a", "0001-1", "1")
+    labels = scipy.io.loadmat(paths["label"])["binary_labels"]
+    scipy.io.savemat(paths["label"], {"binary_labels": labels, "objects": np.zeros((0, 0))})
+    assert read_frame(discover(tmp_path)[0].frames[0], 0.001).objects.shape[0] == 2

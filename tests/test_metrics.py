@@ -183,6 +183,8 @@ def test_evaluate_does_not_import_torch():
         ("range", "outside [0, 1]"),
         ("nan", "NaN"),
         ("int", "need float"),
+        ("empty", "cannot read prediction"),
+        ("small label", "its frame"),
     ],
 )
 def test_evaluate_bad_predictions_name_the_file(tmp_path, damage, message):
@@ -204,6 +206,15 @@ def test_evaluate_bad_predictions_name_the_file(tmp_path, damage, message):
         np.save(victim, np.full((H, W), np.nan, np.float32))
     elif damage == "int":
         np.save(victim, np.zeros((H, W), np.int64))
+    elif damage == "empty":
+        victim.write_bytes(b"")
+    elif damage == "small label":  # blamed on the label file, not on the prediction
+        import scipy.io
+
+        label = next(root.glob(f"*/labels/{victim.stem}_objects.mat"))
+        scipy.io.savemat(label, {"binary_labels": np.zeros((H - 2, W), np.uint8)})
+        np.save(victim, np.zeros((H - 2, W), np.float32))
+        victim = label
     proc = evaluate(pred, root)
     assert proc.returncode == 2
     assert message in proc.stderr and victim.name in proc.stderr

@@ -22,6 +22,7 @@ NOT_RESULTS = {
     "trip_exp/__init__.py",
     "trip_exp/progress.py",
     "trip_exp/stopping.py",
+    "trip_exp/locking.py",
     "trip_exp/config.py",
     "trip_exp/tracking.py",
     "trip_exp/plots.py",
@@ -118,7 +119,8 @@ def test_report_stage_depends_on_the_report_code():
         "import trip_exp.report, trip_exp.plots, trip_exp.tracking, trip_exp.evidence"
     )
     deps = stage_deps("report")
-    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
+    # The report reads runs, not composed configs: the config schema cannot change it.
+    missing = sorted(m for m in used - NOT_RESULTS - {"trip_exp/schema.py"} if not covered(m, deps))
     assert not missing, f"dvc.yaml stage report runs {missing} but does not depend on them"
 
 
@@ -237,6 +239,7 @@ def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
         "trip_exp/__main__.py",  # the job's plumbing: status files, messages
         "trip_exp/callbacks.py",  # the receipt (a stage output), not a run's numbers
         "trip_exp/config.py",
+        "trip_exp/schema.py",  # types and choices; the values are in the config hash
         "trip_exp/tracking.py",
     }
     assert set(RESULT_CODE) == code

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
 
 from trip_exp import pretrain
 from trip_exp.config import CONF_DIR, PROJECT_ROOT, options
@@ -224,8 +225,8 @@ def test_msra_is_one_override_away(pretrained):
     hha = torch.load(paths["hha"], weights_only=True)
     assert isinstance(noise, FCN32s)
     assert not torch.equal(noise.conv3_1.weight, hha["conv3_1.weight"])
-    with pytest.raises(ValueError, match="model.init must be one of"):
-        build_model(composed("profile=smoke", "model.init=imagenet"))
+    with pytest.raises(ConfigCompositionException, match="model.init=imagenet"):
+        composed("profile=smoke", "model.init=imagenet")  # the schema's choice, at compose time
     with pytest.raises(ValueError, match="model.weights.rgb set, but model.init=twin"):
         build_model(
             composed("profile=smoke", "fusion=none", "modality=rgb", "model.weights.rgb=x.pt")

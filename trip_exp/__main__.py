@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+import traceback
 from pathlib import Path
 
 import hydra
@@ -17,7 +18,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from .callbacks import STATUS_FILE
-from .config import ConfigError, check_overrides
+from .config import ConfigError, check_command_line, check_overrides, run_app
 from .data import DataError, configured_root
 from .metrics import METRICS
 from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
@@ -130,12 +131,15 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
             status |= {"status": "FAILED", "error": str(failure)}
             print(f"error: {failure}", file=sys.stderr)
             code = 2
-        else:  # a bug: logged in full in the run's error.txt
+        else:  # a bug: its traceback in the run's error.txt, or here when that failed
             status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
-            print(
-                f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
-                file=sys.stderr,
-            )
+            if getattr(err, "error_txt", False):
+                print(
+                    f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
+                    file=sys.stderr,
+                )
+            else:
+                traceback.print_exc()
             code = 1
     out.write_text(json.dumps(status))
     if code and not multirun:
@@ -145,11 +149,12 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
 if __name__ == "__main__":
     try:
         check_overrides(sys.argv[1:])
+        check_command_line(sys.argv[1:])
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
     try:
-        main()
+        run_app(main)
     except Killed as err:  # in the sweep process: its workers are stopped, their runs KILLED
         print(f"stopped by {err}: the runs it had open ended KILLED; no receipt", file=sys.stderr)
         exit_killed(err)

@@ -3,8 +3,12 @@ values in range, all before any data is read or any run is created."""
 
 from __future__ import annotations
 
+import os
 import re
+import sys
 from pathlib import Path
+
+from . import schema  # noqa: F401  registers the typed config groups with Hydra
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = PROJECT_ROOT / "conf"
@@ -67,23 +71,121 @@ def check_overrides(args: list[str]) -> None:
                     check_approach(fusion, modality, model)
 
 
-def _integer(cfg, key: str, low: int, optional: bool = False) -> None:
+def composition_error(err: BaseException) -> str:
+    """Hydra's and OmegaConf's multi-line composition errors as one line naming the key."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    chain = [err]
+    while chain[-1].__cause__ is not None or chain[-1].__context__ is not None:
+        chain.append(chain[-1].__cause__ or chain[-1].__context__)
+    for e in chain:
+        if isinstance(e, OmegaConfBaseException) and getattr(e, "full_key", None):
+            message = (getattr(e, "msg", None) or str(e)).strip().splitlines()[0]
+            return f"{e.full_key}: {message}"
+    return " ".join(str(err).split())
+
+
+def check_command_line(args: list[str], config_name: str = "config") -> None:
+    """Compose the config once per value of every swept key (``train.iterations=5,abc``,
+    the ``hydra.sweeper.params`` of a ``+sweep=`` file) before Hydra launches a job: with the
+    basic launcher a bad third value would otherwise fail after two jobs ran. Type, choice and
+    range errors come back as one ConfigError; options Hydra handles itself are left to it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    if any(a.startswith("-") and a not in ("-m", "--multirun") for a in args):
+        return  # --help, --cfg, -cn ...: Hydra's own
+    parser = OverridesParser.create()
+    plain = [a for a in args if not a.startswith("-")]
+    try:
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            overrides = parser.parse_overrides(plain)
+            first = [_first_value(o) for o in overrides]
+            base = compose(config_name, overrides=first, return_hydra_config=True)
+            params = base.hydra.sweeper.get("params") or {}
+            overrides += parser.parse_overrides([f"{k}={v}" for k, v in params.items()])
+            first += [_first_value(o) for o in overrides[len(first) :]]
+            for i, override in enumerate(overrides):
+                if not override.is_sweep_override():
+                    continue
+                for value in override.sweep_string_iterator():
+                    one = [*first[:i], f"{override.get_key_element()}={value}", *first[i + 1 :]]
+                    cfg = compose(config_name, overrides=one)
+                    if config_name == "config":
+                        check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+                        check_values(cfg)
+            if config_name == "config":
+                check_values(compose(config_name, overrides=first))
+    except (HydraException, OmegaConfBaseException) as err:
+        raise ConfigError(composition_error(err)) from None
+
+
+def _first_value(override) -> str:
+    if not override.is_sweep_override():
+        return override.input_line
+    return f"{override.get_key_element()}={next(iter(override.sweep_string_iterator()))}"
+
+
+def run_app(main) -> None:
+    """Call a ``@hydra.main`` function; a config that does not compose (a misspelt key, a
+    value of the wrong type, an unknown choice) ends with one line and exit code 2."""
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    wanted_traceback = "HYDRA_FULL_ERROR" in os.environ
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises instead of printing its own report
+    try:
+        main()
+    except (HydraException, OmegaConfBaseException) as err:
+        if wanted_traceback:
+            raise
+        print(f"error: {composition_error(err)}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _number(cfg, key: str, low, high=None, *, integer=False, optional=False, open_low=False):
     from omegaconf import OmegaConf
 
     value = OmegaConf.select(cfg, key)
     if value is None and optional:
         return
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        allowed = f"an integer >= {low}" + (" or null" if optional else "")
-        raise ConfigError(f"{key} must be {allowed}, not {value!r}")
+    kinds = (int,) if integer else (int, float)
+    bad = isinstance(value, bool) or not isinstance(value, kinds)
+    if not bad:
+        bad = value <= low if open_low else value < low
+        bad = bad or (high is not None and value > high)
+    if bad:
+        kind = "an integer" if integer else "a number"
+        bounds = f"> {low}" if open_low else f">= {low}"
+        if high is not None:
+            bounds += f" and <= {high}"
+        raise ConfigError(
+            f"{key} must be {kind} {bounds}{' or null' if optional else ''}, not {value!r}"
+        )
 
 
 def check_values(cfg) -> None:
-    """The numbers and named choices a job needs, with one line naming the key when bad."""
-    _integer(cfg, "train.iterations", 1)
-    _integer(cfg, "train.val_every", 1)
-    _integer(cfg, "train.threads", 1, optional=True)
-    _integer(cfg, "seed", 0)
-    combine = cfg.fusion.get("combine")
-    if cfg.fusion.name == "late_overlay" and combine not in ("probabilities", "scores"):
-        raise ConfigError(f"fusion.combine must be probabilities or scores, not {combine!r}")
+    """The ranges a job needs (types and named choices are the schema's, `schema.py`), with
+    one line naming the key when bad."""
+    for key in (
+        "train.iterations",
+        "train.val_every",
+        "profile.input.height",
+        "profile.input.width",
+    ):
+        _number(cfg, key, 1, integer=True)
+    _number(cfg, "train.threads", 1, integer=True, optional=True)
+    _number(cfg, "seed", 0, integer=True)
+    for key in ("model.width", "optimiser.lr", "tracking.timeout_s"):
+        _number(cfg, key, 0, open_low=True)
+    _number(cfg, "data.depth_unit_m", 0, open_low=True)
+    _number(cfg, "data.depth8_unit_m", 0, open_low=True, optional=True)
+    _number(cfg, "model.dropout", 0, 0.99)
+    _number(cfg, "folds.val_fraction", 0, 0.9)
+    device = str(cfg.train.device)
+    if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", device):
+        raise ConfigError(f"train.device must be auto, cpu, cuda or cuda:<n>, not {device!r}")
+    if cfg.fusion.name == "mid":
+        _number(cfg, "fusion.shared_dropout", 0, 0.99)

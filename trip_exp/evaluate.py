@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .data.layout import DataError, discover, read_labels
+from .data.layout import DataError, discover, png_size, read_labels
 from .metrics import METRICS, Scores, operating_points, summary
 
 
 def read_prediction(path: Path, shape: tuple[int, int]) -> np.ndarray:
     try:
         prob = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise DataError(f"cannot read prediction {path}: {err}") from None
+    except (OSError, ValueError, EOFError) as err:  # EOFError: an empty file
+        raise DataError(f"cannot read prediction {path}: {err or 'empty file'}") from None
     if prob.shape != shape:
         raise DataError(f"prediction {path} is {prob.shape}; its frame is {shape}")
     if prob.dtype.kind != "f":
@@ -36,17 +36,18 @@ def read_prediction(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return prob
 
 
-def expected_files(pred_dir: Path, root: Path) -> list[tuple[Path, Path]]:
-    """(prediction, label file) pairs; missing or extra predictions are one error."""
+def expected_files(pred_dir: Path, root: Path) -> list[tuple[Path, Path, Path]]:
+    """(prediction, label file, colour file) triples; missing or extra predictions are one
+    error."""
     pairs, expected = [], set()
     for seq in discover(root):
         for frame in seq.frames:
             if frame.label is None:
                 continue
             pred = pred_dir / seq.name / f"{frame.stem}.npy"
-            pairs.append((pred, frame.label))
+            pairs.append((pred, frame.label, frame.colour))
             expected.add(pred)
-    missing = [p for p, _ in pairs if not p.is_file()]
+    missing = [p for p, _, _ in pairs if not p.is_file()]
     if missing:
         shown = ", ".join(str(p) for p in missing[:3])
         more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
@@ -66,8 +67,10 @@ def evaluate(pred_dir: str | Path, root: str | Path) -> Scores:
     if not pred_dir.is_dir():
         raise DataError(f"prediction folder {pred_dir} does not exist")
     scores = Scores()
-    for pred, label in expected_files(pred_dir, root):
+    for pred, label, colour in expected_files(pred_dir, root):
         labels, objects = read_labels(label)
+        if labels.shape != (size := png_size(colour)):
+            raise DataError(f"label file {label} is {labels.shape}; its frame {colour} is {size}")
         scores.add(read_prediction(pred, labels.shape), labels, objects)
     return scores
 

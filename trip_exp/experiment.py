@@ -5,7 +5,6 @@ saved test predictions of the two matching single-modality runs (running them if
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from .data import data_root, discover, iter_frames, make_folds
 from .data.dataset import Sample, make_samples, stream_modalities
 from .data.folds import Fold
 from .data.layout import drop_frames
+from .locking import named_lock
 from .metrics import METRICS, Scores, frame_stats, object_pixels, operating_points, scores_of
 from .models import build_model, start_weights
 from .train import TrainResult, predict, train
@@ -46,7 +46,13 @@ def load(cfg: DictConfig):
     modalities = stream_modalities(cfg.fusion.name, cfg.modality.name)
     hha_dirs = [cfg.data.hha_folder] if "hha" in modalities else []
     frames = list(
-        iter_frames(sequences, cfg.data.depth_unit_m, hha_dirs, on_bad_frame=cfg.data.on_bad_frame)
+        iter_frames(
+            sequences,
+            cfg.data.depth_unit_m,
+            hha_dirs,
+            on_bad_frame=cfg.data.on_bad_frame,
+            depth8_unit_m=cfg.data.depth8_unit_m,
+        )
     )
     sequences = drop_frames(sequences, {(f.files.sequence, f.files.index) for f in frames})
     folds = make_folds(sequences, cfg.folds.test, cfg.folds.val_fraction, int(cfg.seed))
@@ -233,23 +239,6 @@ def overlay_fold(cfg, tracker, fold: Fold, samples: dict, sources: dict[str, str
     )
 
 
-@contextmanager
-def file_lock(name: str):
-    """An exclusive lock between processes on this machine (flock on a file)."""
-    import fcntl
-
-    from .config import PROJECT_ROOT
-
-    folder = PROJECT_ROOT / ".locks"
-    folder.mkdir(exist_ok=True)
-    with open(folder / f"{name}.lock", "w") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
 def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str, dict], float]:
     """Fold name -> fold run ids of the two single-modality approaches, and their mean
     validation loss; runs an approach first when it has no finished run on this data and
@@ -261,7 +250,7 @@ def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str,
         single = single_modality(cfg, modality)
         key = resume_key(single, roots)
         # Parallel overlay jobs need the same colour run: one trains it, the others wait.
-        with file_lock(f"single-{key}"):
+        with named_lock(f"single-{key}"):
             parent = tracker.finished_run(key)
             if parent is None:
                 print(f"late overlay: running fusion=none modality={modality} first")

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from .config import PROJECT_ROOT
+from .config import PROJECT_ROOT, ConfigError, check_command_line, run_app
 from .data import synthetic as twin
 from .data.dataset import Sample, network_input
 from .data.hha import encode_variants, fill_depth
@@ -364,12 +364,12 @@ def needed(cfg: DictConfig) -> list[str]:
 def ensure(cfg: DictConfig, progress: bool = True) -> dict[str, str]:
     """With `model.init=twin`: the paths of the approach's pretrained nets, made on first use
     (under a lock, so parallel jobs make each one once)."""
-    from .experiment import file_lock
+    from .locking import named_lock
 
     paths = {}
     for modality in needed(cfg):
         path = cache_path(cfg, modality)
-        with file_lock(f"pretrain-{path.stem}"):
+        with named_lock(f"pretrain-{path.stem}"):
             if not path.is_file():  # its own experiment, whatever the approach logs to
                 pretrain(cfg, modality, path, progress, f"trip_exp-pretrain-{cfg.profile.name}")
         paths[modality] = str(path)
@@ -408,7 +408,12 @@ def _main() -> None:
             exit_killed(err)
 
     try:
-        main()
+        check_command_line(sys.argv[1:], "pretrain")
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        run_app(main)
     except Killed as err:  # in the sweep process: its workers are stopped
         print(f"stopped by {err}: the runs it had open ended KILLED", file=sys.stderr)
         exit_killed(err)

@@ -8,6 +8,7 @@ MLflow's global state or the working directory.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -26,6 +27,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from .config import PROJECT_ROOT
+from .locking import cache_dir, file_lock
 from .stopping import Killed
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
@@ -78,24 +80,47 @@ def check_store(uri: str) -> None:
 
 def tracking_failure(err: BaseException, uri: str) -> TrackingError | None:
     """`err` as a one-line TrackingError when it is MLflow failing to reach or write the
-    store (not a bug of ours), else None."""
+    store, or a full disk (not a bug of ours), else None. Runs that could not be ended are
+    listed: they stay RUNNING until the next run of the experiment marks them KILLED."""
     from mlflow.exceptions import MlflowException
 
     if isinstance(err, TrackingError):
         return err
-    reachable = ("Max retries exceeded", "Connection refused", "timed out", "API request to")
     text = str(err)
-    if isinstance(err, MlflowException) and any(r in text for r in reachable):
-        return TrackingError(
-            f"tracking server {redact(uri)} unreachable: {text.splitlines()[0][:200]}"
-        )
-    if isinstance(err, (MlflowException, OSError)) and (
-        "readonly database" in text or "disk" in text.lower() or "No space left" in text
+    left = getattr(err, "left_running", [])
+    tail = (
+        f"; left RUNNING (marked KILLED by the experiment's next run): {', '.join(left)}"
+        if left
+        else ""
+    )
+    if disk_full(err):
+        if getattr(err, "filename", None):
+            return TrackingError(f"disk full: cannot write {err.filename}{tail}")
+        return TrackingError(f"disk full: tracking store {redact(uri)}: {_first_line(text)}{tail}")
+    causes = ("Connection refused", "timed out", "Name or service not known", "Max retries")
+    if isinstance(err, MlflowException) and (
+        "API request to" in text or any(c in text for c in causes)
     ):
+        cause = next((c for c in causes if c in text), "no answer")
+        return TrackingError(f"tracking server {redact(uri)} unreachable ({cause}){tail}")
+    if isinstance(err, (MlflowException, OSError)) and "readonly database" in text:
         return TrackingError(
-            f"tracking store {redact(uri)} cannot be written: {text.splitlines()[0][:200]}"
+            f"tracking store {redact(uri)} cannot be written: {_first_line(text)}{tail}"
         )
     return None
+
+
+def disk_full(err: BaseException) -> bool:
+    text = str(err)
+    return (
+        (isinstance(err, OSError) and err.errno == errno.ENOSPC)
+        or "database or disk is full" in text
+        or "No space left on device" in text
+    )
+
+
+def _first_line(text: str) -> str:
+    return redact(text.strip().splitlines()[0][:300]) if text.strip() else ""
 
 
 _CLIENTS: dict = {}
@@ -128,16 +153,9 @@ def store_lock(uri: str) -> Iterator[None]:
     if not uri.startswith("sqlite:///"):
         yield
         return
-    import fcntl
-
     db = Path(uri.removeprefix("sqlite:///"))
-    db.parent.mkdir(parents=True, exist_ok=True)
-    with open(db.with_name(db.name + ".lock"), "w") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    with file_lock(db.with_name(db.name + ".lock")):
+        yield
 
 
 def ensure_experiment(uri: str, name: str) -> str:
@@ -282,18 +300,14 @@ def git_state(root: Path = PROJECT_ROOT) -> dict[str, str]:
 
 
 def data_digest(root: Path) -> str:
-    """sha256 over every file's relative path and bytes; cached under the project (never in
-    the data set, which may be read-only or a DVC output) by a fingerprint of names, sizes
-    and modification times."""
+    """sha256 over every file's relative path and bytes; cached in the user's cache folder
+    (never in the data set, which may be read-only or a DVC output) by a fingerprint of names,
+    sizes and modification times."""
     root = Path(root).resolve()
     files = sorted(p for p in root.rglob("*") if p.is_file())
     stats = [(str(p.relative_to(root)), p.stat().st_size, p.stat().st_mtime_ns) for p in files]
     fingerprint = hashlib.sha256(json.dumps(stats).encode()).hexdigest()
-    cache = (
-        PROJECT_ROOT
-        / ".cache"
-        / f"digest-{hashlib.sha256(str(root).encode()).hexdigest()[:16]}.json"
-    )
+    cache = cache_dir() / f"digest-{hashlib.sha256(str(root).encode()).hexdigest()[:16]}.json"
     try:
         cached = json.loads(cache.read_text())
         if cached["fingerprint"] == fingerprint:
@@ -379,26 +393,39 @@ class Tracker:
             self._end(run_id, "KILLED", f"{type(err).__name__}: {err}")
             raise
         except BaseException as err:
-            if tracking_failure(err, self.uri) is not None:  # ending it would fail the same way
+            failure = tracking_failure(err, self.uri)
+            if failure is not None and not disk_full(err):  # ending would fail the same way
                 raise
-            self._end(run_id, "FAILED", f"{type(err).__name__}: {err}", traceback.format_exc())
+            # A full disk may still take the few bytes that end the run; no traceback file.
+            trace = "" if failure is not None else traceback.format_exc()
+            try:
+                err.error_txt = self._end(run_id, "FAILED", f"{type(err).__name__}: {err}", trace)
+            except Exception:
+                err.left_running = [*getattr(err, "left_running", []), run_id]
             raise
         else:
             self.client.set_terminated(run_id, "FINISHED")
 
-    def _end(self, run_id: str, status: str, message: str, trace: str = "") -> None:
+    def _end(self, run_id: str, status: str, message: str, trace: str = "") -> bool:
+        """End the run with `status`; True when the traceback was logged as error.txt."""
         if status == "KILLED":  # one quick try: a stop must not wait out a server's retries
             with _env(MLFLOW_HTTP_REQUEST_MAX_RETRIES="0", MLFLOW_HTTP_REQUEST_TIMEOUT="5"):
                 return self._end_now(run_id, status, message, trace)
-        self._end_now(run_id, status, message, trace)
+        return self._end_now(run_id, status, message, trace)
 
-    def _end_now(self, run_id: str, status: str, message: str, trace: str) -> None:
+    def _end_now(self, run_id: str, status: str, message: str, trace: str) -> bool:
+        written = False
         try:
-            self.client.set_tag(run_id, "error", message[:5000])
+            self.client.set_tag(run_id, "error", redact(message[:5000]))
             if trace:
-                self.client.log_text(run_id, trace, "error.txt")
+                try:
+                    self.client.log_text(run_id, trace, "error.txt")
+                    written = True
+                except OSError:  # a full disk: the run still ends, without the file
+                    pass
         finally:
             self.client.set_terminated(run_id, status)
+        return written
 
     def log_provenance(self, run_id: str, cfg: DictConfig, overrides, provenance: dict) -> None:
         from mlflow.entities import Param

@@ -1,4 +1,7 @@
 # Mid fusion: the two streams' pool5 activations concatenated, then fc6, fc7 and the score.
+defaults:
+  - /schema_fusion_mid@_here_
+  - _self_
 name: mid
 streams: 2
 # Where the streams join: pool5 (the paper's text) or fc6 (the authors' code).

@@ -3,6 +3,8 @@
 # image regions, region scores painted back into a pixel map. Colour only, no fusion, so
 # choosing it also chooses fusion=none modality=rgb.
 defaults:
+  - /schema_model_tripnet@model
+  - _self_
   - override /fusion: none
   - override /modality: rgb
 model:

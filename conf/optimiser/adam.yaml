@@ -1,6 +1,9 @@
 # Adam for small nets trained from random initialisation on a CPU (the cpu and smoke
 # profiles): Caffe's tiny SGD rates assume pre-trained NYUDv2 weights. The paper's grid keeps
 # its shape: two rates (high | low) x the same per-layer multipliers.
+defaults:
+  - /schema_optimiser_adam@_here_
+  - _self_
 name: adam
 lr_choice: high
 lrs: {high: 1.0e-3, low: 1.0e-4}

@@ -1,5 +1,8 @@
 # Caffe's SGD as the paper ran it (FACTS §5): fixed rate, momentum 0.99, weight decay 5e-4,
 # biases at twice the rate and without decay, per-layer rate multipliers, summed loss.
+defaults:
+  - /schema_optimiser_sgd_caffe@_here_
+  - _self_
 name: sgd_caffe
 lr_choice: high            # the paper's grid: high | low
 lrs: {high: 1.0e-10, low: 1.0e-12}

@@ -86,12 +86,27 @@ def discover(root: str | Path, hha_root: str | Path | None = None) -> list[Seque
     if not root.is_dir():
         raise DataError(f"data set root {root} does not exist or is not a folder")
     seq_dirs = sorted(p for p in root.iterdir() if (p / COLOUR_DIR).is_dir())
+    for p in sorted(root.iterdir()):
+        _check_not_half_a_sequence(p)
     if not seq_dirs:
         raise DataError(f"no sequences under {root}: expected sub-folders with a '{COLOUR_DIR}/'")
     return [
         _discover_sequence(p, None if hha_root is None else Path(hha_root) / p.name)
         for p in seq_dirs
     ]
+
+
+def _check_not_half_a_sequence(path: Path) -> None:
+    # A floor whose colour folder is missing or misnamed would otherwise vanish without a word,
+    # and the by-floor cross-validation would quietly have one fold fewer.
+    if path.name.startswith(".") or not path.is_dir() or (path / COLOUR_DIR).is_dir():
+        return
+    subs = {p.name for p in path.iterdir() if p.is_dir()}
+    if subs & {DEPTH_DIR, LABEL_DIR, *HHA_DIRS}:
+        raise DataError(
+            f"sequence {path} has no '{COLOUR_DIR}/' folder (it has {', '.join(sorted(subs))}/); "
+            f"move the sequence out of the data set root to leave it out"
+        )
 
 
 def _index_folder(folder: Path, pattern: re.Pattern) -> dict[str, Path]:
@@ -154,9 +169,18 @@ def read_colour(path: Path) -> np.ndarray:
     return cv2.cvtColor(_read_png(path, 3, (np.uint8,)), cv2.COLOR_BGR2RGB)
 
 
-def read_depth(path: Path, depth_unit_m: float) -> np.ndarray:
-    """Depth in metres as float32; 0 stays 0 (no reading)."""
-    return depth_from_units(_read_png(path, 1, (np.uint16, np.uint8)), depth_unit_m)
+def read_depth(path: Path, depth_unit_m: float, depth8_unit_m: float | None = None) -> np.ndarray:
+    """Depth in metres as float32; 0 stays 0 (no reading). 16-bit PNGs are in units of
+    ``depth_unit_m``; 8-bit ones only when ``depth8_unit_m`` says what their unit is."""
+    units = _read_png(path, 1, (np.uint16, np.uint8))
+    if units.dtype == np.uint8:
+        if depth8_unit_m is None:
+            raise DataError(
+                f"{path} is 8-bit depth, which cannot hold millimetres (the Trip data set's "
+                f"depth is 16-bit); set data.depth8_unit_m to the metres per 8-bit unit to use it"
+            )
+        return depth_from_units(units, depth8_unit_m)
+    return depth_from_units(units, depth_unit_m)
 
 
 def depth_from_units(units: np.ndarray, depth_unit_m: float) -> np.ndarray:
@@ -184,11 +208,21 @@ def read_labels(path: Path) -> tuple[np.ndarray, np.ndarray]:
     labels = np.asarray(mat["binary_labels"])
     if labels.ndim != 2 or labels.dtype.kind not in "biu":
         raise DataError(f"'binary_labels' in {path} is {labels.dtype} {labels.shape}; need H x W")
+    if labels.size and labels.min() < 0:
+        raise DataError(
+            f"'binary_labels' in {path} has negative values (min {labels.min()}); "
+            f"need 0 (no trip hazard) and 1 (trip hazard)"
+        )
     labels = np.ascontiguousarray(labels > 0, dtype=np.uint8)  # MATLAB arrays come F-ordered
     masks = [m for m in _masks_in(mat.get("objects"), labels.shape) if m.any()]
     if masks:
         objects = np.stack(masks)
-    else:
+    elif other := _array_shapes(mat.get("objects")):
+        raise DataError(
+            f"'objects' in {path} holds arrays of shape {', '.join(map(str, other))}, none of "
+            f"them a mask of the labels' size {labels.shape}"
+        )
+    else:  # no objects (or all empty): the labels' connected components
         count, comp = cv2.connectedComponents(labels, connectivity=8)
         objects = comp[None] == np.arange(1, count)[:, None, None]
     return labels, objects
@@ -211,7 +245,36 @@ def _masks_in(value, shape: tuple[int, int]) -> Iterator[np.ndarray]:
             yield from (value[..., i] > 0 for i in range(value.shape[2]))
 
 
-def read_frame(files: FrameFiles, depth_unit_m: float, hha_dirs: Iterable[str] = ()) -> Frame:
+def _array_shapes(value) -> list[tuple]:
+    """The shapes of the mask-like numeric arrays anywhere inside a loaded MATLAB value: 2-D
+    or 3-D, not a list of points (N x 2, such as a polygon)."""
+    if isinstance(value, np.ndarray) and value.dtype.names:
+        return [s for r in value.flat for n in value.dtype.names for s in _array_shapes(r[n])]
+    if isinstance(value, np.ndarray) and value.dtype == object:
+        return [s for item in value.flat for s in _array_shapes(item)]
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf" and value.ndim in (2, 3):
+        return [value.shape] if min(value.shape[:2]) > 2 else []
+    return []
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """(height, width) from a PNG's header, without decoding it."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError as err:
+        raise DataError(f"cannot read {path}: {err}") from None
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n":
+        raise DataError(f"cannot decode {path}: not a PNG or truncated")
+    return int.from_bytes(head[20:24], "big"), int.from_bytes(head[16:20], "big")
+
+
+def read_frame(
+    files: FrameFiles,
+    depth_unit_m: float,
+    hha_dirs: Iterable[str] = (),
+    depth8_unit_m: float | None = None,
+) -> Frame:
     """Read and check one frame. ``hha_dirs`` names the HHA folders that must be present."""
     seq_dir = files.colour.parent.parent
     if files.label is None:
@@ -221,7 +284,7 @@ def read_frame(files: FrameFiles, depth_unit_m: float, hha_dirs: Iterable[str] =
         expected = seq_dir / DEPTH_DIR / f"depthimg_{files.index}_*.png"
         raise DataError(f"colour frame {files.colour} has no depth file {expected}")
     colour = read_colour(files.colour)
-    depth = read_depth(files.depth, depth_unit_m)
+    depth = read_depth(files.depth, depth_unit_m, depth8_unit_m)
     labels, objects = read_labels(files.label)
     hha = {}
     for d in hha_dirs:
@@ -246,6 +309,7 @@ def iter_frames(
     depth_unit_m: float,
     hha_dirs: Iterable[str] = (),
     on_bad_frame: str = "error",
+    depth8_unit_m: float | None = None,
 ) -> Iterator[Frame]:
     """Read every frame; with ``on_bad_frame='skip'`` bad frames are left out and listed in
     one warning at the end, otherwise the first bad frame stops with its :class:`DataError`."""
@@ -256,7 +320,7 @@ def iter_frames(
     for seq in sequences:
         for files in seq.frames:
             try:
-                yield read_frame(files, depth_unit_m, hha_dirs)
+                yield read_frame(files, depth_unit_m, hha_dirs, depth8_unit_m)
             except DataError as err:
                 if on_bad_frame == "error":
                     raise

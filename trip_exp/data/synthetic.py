@@ -1012,7 +1012,7 @@ def twin_folder(spec: TwinSpec, cache_dir: Path) -> Path:
 def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:
     """The twin for ``spec`` under ``cache_dir``, generated on first use. Its folder name holds
     every parameter, so a changed parameter gives a new data set, never a stale one."""
-    import fcntl
+    from ..locking import file_lock
 
     out = twin_folder(spec, cache_dir)
     if (out / "twin.json").is_file():
@@ -1020,14 +1020,10 @@ def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     # Jobs started at once need the same twin: one makes it, the others wait and read it (a
     # second maker would replace the folder under the first one's readers).
-    with open(out.with_name(f".{out.name}.lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            if (out / "twin.json").is_file():
-                return out
-            return generate(spec, out, progress=progress, force=True)
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    with file_lock(out.with_name(f".{out.name}.lock")):
+        if (out / "twin.json").is_file():
+            return out
+        return generate(spec, out, progress=progress, force=True)
 
 
 _SCENE_CACHE: dict = {}
