@@ -137,3 +137,40 @@ def test_default_run_prepares_twin_and_folds(tmp_path):
     assert again.returncode == 0 and "groundfloorCarPark" in again.stdout
     assert (twin / "twin.json").stat().st_mtime_ns == made  # cached, not regenerated
     assert list(tmp_path.glob("twin-*")) == [twin]
+
+
+@pytest.mark.parametrize("where", ["under a file", "read-only file"])
+def test_a_store_that_cannot_be_written_is_named_in_seconds(tmp_path, where):
+    import os
+    import time
+
+    if where == "under a file":
+        (tmp_path / "afile").write_text("")
+        db = tmp_path / "afile" / "mlflow.db"
+        expected = f"error: tracking store {db}: {tmp_path / 'afile'} is not a folder"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root may write a read-only file")
+        db = tmp_path / "mlflow.db"
+        db.write_bytes(b"")
+        db.chmod(0o444)
+        expected = f"error: tracking store {db} is not writable"
+    start = time.monotonic()
+    proc = run_app("profile=smoke", f"tracking.uri=sqlite:///{db}", f"hydra.run.dir={tmp_path}/run")
+    assert time.monotonic() - start < 30
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [expected], proc.stderr
+
+
+@pytest.mark.parametrize("modality", ["rgb", "d", "hha"])
+def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
+    """The overlay looks its inputs up by resume key: the config it derives must hash like
+    the one Hydra composes for `fusion=none modality=<m>`, or every overlay retrains them."""
+    from hydra import compose, initialize_config_dir
+
+    from trip_exp.experiment import single_modality
+    from trip_exp.tracking import config_hash
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        overlay = compose("config", ["fusion=late_overlay", "modality=hha", "profile=smoke"])
+        single = compose("config", ["fusion=none", f"modality={modality}", "profile=smoke"])
+    assert config_hash(single_modality(overlay, modality)) == config_hash(single)

@@ -64,7 +64,8 @@ def test_multirun_builds_the_run_tree(eight):
     for run in approaches:
         assert run.info.status == "FINISHED"
         assert set(METRICS) <= set(run.data.metrics) and "val_loss" in run.data.metrics
-        tags = ("git_commit", "git_dirty", "data_digest", "config_hash", "resume_key", "seed")
+        tags = ("mlflow.source.git.commit", "mlflow.source.git.dirty", "data_digest", "seed")
+        tags += ("config_hash", "resume_key", "mlflow.source.name", "mlflow.user", "threshold")
         for tag in (*tags, "code_fingerprint"):
             assert run.data.tags[tag], tag
         assert run.data.params["fusion.name"] == run.data.tags["fusion"]
@@ -77,7 +78,8 @@ def test_multirun_builds_the_run_tree(eight):
         assert len(folds) == 4 and {f.info.status for f in folds} == {"FINISHED"}
         for fold in folds:
             assert set(METRICS) <= set(fold.data.metrics)
-            assert fold.data.tags["git_commit"] == run.data.tags["git_commit"]
+            commit = "mlflow.source.git.commit"
+            assert fold.data.tags[commit] == run.data.tags[commit]
             arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
             assert {"curves.csv", "pr_curve.png", "iou_vs_obj_det.png", "predictions.npz"} <= arts
             if run.data.tags["fusion"] != "late_overlay":
@@ -395,7 +397,7 @@ def test_credentials_in_a_tracking_uri_are_never_logged(tmp_path):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", ["profile=smoke", secret])
     assert redact("http://alice:s3cr3t-token@host/x") == "http://***@host/x"
-    assert flat_params(cfg)["tracking.uri"] == "http://***@mlflow.example.org:5000"
+    assert "tracking.uri" not in flat_params(cfg)  # how it was tracked is no param
     tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "exp")
     with tracker.run("r", {}) as run_id:
         tracker.log_provenance(run_id, cfg, [secret], {"git": {"diff": ""}})
@@ -501,3 +503,70 @@ def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, 
         assert all(r.info.run_id in lines[-1] for r in runs)
         Tracker(uri, EXPERIMENT)
         assert {r.info.status for r in runs_of(uri)} == {"KILLED"}
+
+
+def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
+    """Model-training experiment, MLflow's own source tags and a note, the data as dataset
+    inputs with their role, losses logged live (several timestamps), params that vary (fold
+    runs: their fold's), counts and thresholds as tags, curves as an MLflow table."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = app(
+        "fusion=early",
+        "modality=d",
+        "profile=smoke",
+        "train.iterations=12",
+        "train.val_every=3",
+        f"tracking.uri={uri}",
+        f"hydra.run.dir={tmp_path}/run",
+        env=cache,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "trip_obj_det" in proc.stdout and "everything-is-trip predictor" in proc.stdout
+    client = MlflowClient(uri)
+    exp = client.get_experiment_by_name(EXPERIMENT)
+    assert exp.tags["mlflow.experimentKind"] == "custom_model_development"
+    assert exp.tags["mlflow.experiment.primaryMetric.name"] == "f1"
+    (run,) = runs_of(uri, "approach")
+    tags = run.data.tags
+    assert tags["mlflow.source.name"] == "python -m trip_exp"
+    assert tags["mlflow.source.type"] == "LOCAL" and tags["mlflow.user"]
+    assert len(tags["mlflow.source.git.commit"]) == 40
+    assert "Early fusion" in tags["mlflow.note.content"]
+    assert 'Table I, row "early, RGB-D"' in tags["mlflow.note.content"]
+    params = run.data.params
+    assert params["fusion.name"] == "early" and "optimiser.lr" in params
+    noise = ("tracking.", "resume", "dry_run", "receipt", "data.cache_dir", "data.height")
+    assert not [k for k in params if k.startswith(noise)]
+    assert not [k for k in params if k.startswith("fold.")]  # the fold runs' own
+    (approach_input,) = run.inputs.dataset_inputs
+    assert approach_input.dataset.digest == tags["data_digest"][:16]
+    assert {t.value for t in approach_input.tags} == {"cross-validation"}
+    tables = {a.path for a in client.list_artifacts(run.info.run_id)}
+    assert "curves.json" in tables
+    folds = runs_of(uri, "fold")
+    assert len(folds) == 4
+    for fold in folds:
+        assert set(fold.data.params) == {
+            "fold.name",
+            "fold.test",
+            "fold.n_train",
+            "fold.n_val",
+            "fold.n_test",
+        }
+        assert fold.data.params["fold.name"] == fold.data.tags["fold"]
+        assert {"threshold", "best_iteration"} <= set(fold.data.tags)
+        assert not {"n_test", "n_train", "best_iteration", "threshold"} & set(fold.data.metrics)
+        roles = {t.value for i in fold.inputs.dataset_inputs for t in i.tags}
+        assert roles == {"train", "val", "test"}
+        history = client.get_metric_history(fold.info.run_id, "val_loss_history")
+        assert [m.step for m in history] == [3, 6, 9, 12]
+        assert len({m.timestamp for m in history}) >= 2  # logged as it trained, not at the end
+        assert [m.step for m in client.get_metric_history(fold.info.run_id, "train_loss")] == list(
+            range(1, 13)
+        )
+        assert "curves.json" in {a.path for a in client.list_artifacts(fold.info.run_id)}
+    table = client.load_table(
+        EXPERIMENT and exp.experiment_id, "curves.json", run_ids=[run.info.run_id]
+    )
+    assert {"threshold", "precision", "recall", "f1", "trip_iou", "trip_obj_det"} <= set(table)
+    assert len(table) >= 1000

@@ -46,7 +46,8 @@ def add_run(
         "folds": folds,
         "profile": "smoke",
         "data_digest": "abc",
-        "git_commit": "123",
+        "mlflow.source.git.commit": "123",
+        "threshold": "0.4",
     }
     name = "tripnet" if model == "tripnet" else f"{fusion}-{modality}"
     with tracker.run(name, tags) as run_id:
@@ -60,7 +61,6 @@ def add_run(
                 "f1": f1,
                 "trip_iou": 0.2,
                 "trip_obj_det": 0.7,
-                "threshold": 0.4,
                 "val_loss": val_loss,
             },
         )

@@ -153,3 +153,31 @@ def test_an_interrupted_dvc_repro_stops_its_sweep(tmp_path, cache, how, code):
     else:
         proc.send_signal(signal.SIGTERM)  # dvc dies; the stage's sweep follows it
     assert_stopped(proc, code, uri, log, receipt)
+
+
+def test_runs_whose_process_is_gone_are_ended_killed_by_the_next_tracker(tmp_path):
+    """Same host, dead pid (SIGKILL, the OOM killer): KILLED with a reason; a live one stays."""
+    import platform
+
+    from trip_exp.tracking import Tracker
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    tracker = Tracker(uri, "exp")
+    host = platform.node()
+    dead = tracker.client.create_run(
+        tracker.experiment_id, tags={"host": host, "pid": str(gone.pid)}
+    ).info.run_id
+    alive = tracker.client.create_run(
+        tracker.experiment_id, tags={"host": host, "pid": str(os.getppid())}
+    ).info.run_id
+    elsewhere = tracker.client.create_run(
+        tracker.experiment_id, tags={"host": "another-host", "pid": str(gone.pid)}
+    ).info.run_id
+    Tracker(uri, "exp")
+    status = {r: tracker.client.get_run(r) for r in (dead, alive, elsewhere)}
+    assert status[dead].info.status == "KILLED"
+    assert "process ended" in status[dead].data.tags["error"]
+    assert status[alive].info.status == "RUNNING"
+    assert status[elsewhere].info.status == "RUNNING"

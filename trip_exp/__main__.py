@@ -31,13 +31,15 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
 
     if outcome.status == "SKIPPED":
         return
-    names = ["precision", "recall", "f1", "trip_iou", "obj_det"]
-    print(f"\n{'fold (its max-F1 point)':<30}" + "".join(f"{n:>10}" for n in names))
+    # The names MLflow shows; MLflow holds fractions, the table percent (like the paper's).
+    print(f"\n{'% (fold: its max-F1 point)':<30}" + "".join(f"{n:>13}" for n in METRICS))
     # Not the mean of the rows above: the folds' curves are averaged at every threshold and
     # the one threshold with the highest mean F1 is shown (Table I's definition).
     rows = [*outcome.folds, ("fold-averaged curve, max F1", outcome.points["max_f1"])]
+    if outcome.trivial:
+        rows.append(("everything-is-trip predictor", outcome.trivial))
     for fold, p in rows:
-        print(f"{fold:<30}" + "".join(f"{100 * p[m]:>9.1f}%" for m in METRICS))
+        print(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
     print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
     if uri.startswith("sqlite:"):
         print(f"browse: mlflow ui --backend-store-uri {uri}   (then http://127.0.0.1:5000)")

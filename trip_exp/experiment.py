@@ -84,7 +84,12 @@ def trivial(samples: list[Sample]) -> dict[str, float]:
 
 
 def run_fold(
-    cfg: DictConfig, fold: Fold, samples: dict, progress: bool = True, desc: str = ""
+    cfg: DictConfig,
+    fold: Fold,
+    samples: dict,
+    progress: bool = True,
+    desc: str = "",
+    on_validate=None,
 ) -> FoldResult:
     seed = int(cfg.seed)
     seed_everything(seed)
@@ -92,7 +97,16 @@ def run_fold(
     train_set = [samples[k] for k in fold.train]
     val_set = [samples[k] for k in fold.val]
     test_set = [samples[k] for k in fold.test]
-    result = train(model, train_set, val_set, cfg, seed, desc=desc or fold.name, progress=progress)
+    result = train(
+        model,
+        train_set,
+        val_set,
+        cfg,
+        seed,
+        desc=desc or fold.name,
+        progress=progress,
+        on_validate=on_validate,
+    )
     probs = predict(model, test_set, cfg)
     frames = per_frame(test_set, probs)
     curves = scores_of(frames).curves()
@@ -116,6 +130,7 @@ class ApproachOutcome:
     run_id: str | None = None
     points: dict | None = None
     folds: list[tuple[str, dict]] = field(default_factory=list)
+    trivial: dict[str, float] = field(default_factory=dict)  # fold-averaged, like the points
     error: str = ""
 
 
@@ -125,6 +140,37 @@ def describe(cfg: DictConfig) -> str:
     return f"{cfg.fusion.name}-{cfg.modality.name}"
 
 
+FUSION_TEXT = {
+    "none": "No fusion: one FCN-32s (VGG16) on {stream}",
+    "early": "Early fusion: colour and {stream} stacked at the input of one FCN-32s",
+    "mid": "Mid fusion: a colour and a {stream} stream joined at {at}, then shared layers",
+    "late_overlay": "Late overlay: the colour net's and the {stream} net's predictions, {stream} "
+    "where depth was recorded",
+    "late_prop": "Late proportional fusion (MixDCNN): a colour and a {stream} stream gated per "
+    "pixel by their confidence",
+}
+STREAM_TEXT = {"rgb": "colour", "d": "raw depth", "hha": "HHA"}
+PAIR_TEXT = {"rgb": "RGB", "d": "RGB-D", "hha": "RGB-HHA"}
+
+
+def description(cfg: DictConfig, folds: list[Fold]) -> str:
+    """The run's note in MLflow: what the approach is and which row of the paper it is."""
+    table = "I" if cfg.folds.name == "by_floor" else "II"
+    if cfg.model.name == "tripnet":
+        what, row = "TripNet (McMahon et al. 2015): AlexNet on colour regions", "TripNet"
+    else:
+        stream = STREAM_TEXT[cfg.modality.name]
+        what = FUSION_TEXT[cfg.fusion.name].format(stream=stream, at=cfg.fusion.get("at"))
+        pairs = STREAM_TEXT if cfg.fusion.name == "none" else PAIR_TEXT
+        row = f"{cfg.fusion.name}, {pairs[cfg.modality.name]}"
+    return (
+        f'{what}.\n\nReproduces Table {table}, row "{row}", of McMahon et al., RA-L 2017 '
+        f"(profile `{cfg.profile.name}`, data `{cfg.data.name}`). {len(folds)} fold(s), "
+        f"test floors: {', '.join(f.name for f in folds)}. Metrics are fold-averaged at the "
+        "max-F1 threshold; `trivial_*` is the everything-is-trip predictor on the same frames."
+    )
+
+
 def single_modality(cfg: DictConfig, modality: str) -> DictConfig:
     """The fusion=none config a late overlay reads from: the same everything else."""
     from omegaconf import OmegaConf
@@ -132,8 +178,10 @@ def single_modality(cfg: DictConfig, modality: str) -> DictConfig:
     from .config import CONF_DIR
 
     single = OmegaConf.create(OmegaConf.to_container(cfg, resolve=False))
-    single.fusion = OmegaConf.load(CONF_DIR / "fusion" / "none.yaml")
-    single.modality = OmegaConf.load(CONF_DIR / "modality" / f"{modality}.yaml")
+    for group, option in (("fusion", "none"), ("modality", modality)):
+        node = OmegaConf.load(CONF_DIR / group / f"{option}.yaml")
+        node.pop("defaults", None)  # its schema: Hydra's business, not a config value
+        single[group] = node
     return single
 
 
@@ -144,17 +192,20 @@ def fold_hash(chash: str, fold: Fold) -> str:
 
 
 def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
-    """The max-F1 point's values (with its threshold) and the point at 0.5 as `<m>_at_0.5`."""
-    values = dict(points["max_f1"])
+    """The max-F1 point's values and the point at 0.5 as `<m>_at_0.5` (its threshold is a
+    tag: a setting, not a metric to chart)."""
+    values = {m: v for m, v in points["max_f1"].items() if m != "threshold"}
     values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
     return values
 
 
 def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
-    """`curves.csv` of `curves`, and the two figures of every curve set in `series`."""
+    """`curves.csv` and the `curves` table of `curves`, and the two figures of every curve
+    set in `series`."""
     from . import plots
 
     tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
+    tracker.log_table(run_id, curves, "curves")
     for name, make in (
         ("pr_curve.png", plots.precision_recall),
         ("iou_vs_obj_det.png", plots.iou_vs_detection),
@@ -165,22 +216,15 @@ def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
 
 
 def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
+    """A fold's metrics (its losses are logged live: `Tracker.live_losses`), curves and
+    predictions."""
     values = point_metrics(result.points)
     values |= {f"trivial_{m}": v for m, v in result.trivial.items() if m != "threshold"}
-    values |= {
-        "n_test": len(result.fold.test),
-        "n_train": len(result.fold.train),
-        "n_val": len(result.fold.val),
-    }
+    tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
     if result.training is not None:
         t = result.training
-        values |= {
-            "val_loss": t.best_val_loss,
-            "best_iteration": t.best_iteration,
-            "train_seconds": t.seconds,
-        }
-        tracker.log_history(run_id, "val_loss_history", t.val_history)
-        tracker.log_history(run_id, "train_loss", t.train_history)
+        values |= {"val_loss": t.best_val_loss, "train_seconds": t.seconds}
+        tracker.client.set_tag(run_id, "best_iteration", str(t.best_iteration))
     tracker.log_metrics(run_id, values)
     name = result.fold.name
     log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
@@ -199,6 +243,34 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         names = np.array([f"{seq}/{samples[(seq, idx)].stem}" for seq, idx in result.fold.test])
         np.savez_compressed(stats, frames=names, **result.frames)
         tracker.log_file(run_id, stats)
+
+
+def fold_params(fold: Fold) -> dict[str, str | int]:
+    return {
+        "fold.name": fold.name,
+        "fold.test": ",".join(sorted({seq for seq, _ in fold.test})),
+        "fold.n_train": len(fold.train),
+        "fold.n_val": len(fold.val),
+        "fold.n_test": len(fold.test),
+    }
+
+
+def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) -> None:
+    """The fold's train, validation and test frames as MLflow dataset inputs."""
+    import hashlib
+
+    for role, keys in (("train", fold.train), ("val", fold.val), ("test", fold.test)):
+        frames = sorted(f"{seq}/{idx}" for seq, idx in keys)
+        part = hashlib.sha256((digest + "".join(frames)).encode()).hexdigest()
+        floors = sorted({seq for seq, _ in keys})
+        tracker.log_dataset(
+            run_id,
+            f"{cfg.data.name}-{fold.name}-{role}",
+            part,
+            root,
+            role,
+            {"frames": len(frames), "floors": floors, "data_digest": digest},
+        )
 
 
 def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
@@ -319,10 +391,21 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     show_plan(cfg, root, folds)
     tags = provenance_tags(cfg, roots, git := git_state(), chash, key) | {"level": "approach"}
     tags |= weight_tags(weights)
+    tags["mlflow.note.content"] = description(cfg, folds)
     outcome = ApproachOutcome("RUNNING")
-    with tracker.run(name, tags) as run_id:
+    system = bool(cfg.tracking.get("system_metrics"))
+    with tracker.run(name, tags, system_metrics=system) as run_id:
         outcome.run_id = run_id
         tracker.log_provenance(run_id, cfg, overrides, {"git": git})
+        digest = tags["data_digest"]
+        tracker.log_dataset(
+            run_id,
+            cfg.data.name,
+            digest,
+            root,
+            "cross-validation",
+            {"frames": len(samples), "floors": [s.name for s in discover(root, None)]},
+        )
         sources, overlay_val = {}, None
         if cfg.fusion.name == "late_overlay":
             sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress, roots)
@@ -333,16 +416,22 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
                 "fold": fold.name,
                 "config_hash": fold_hash(chash, fold),
                 "resume_key": fold_hash(key, fold),
+                "mlflow.note.content": f"Fold {k} of {len(folds)} of {name}: test floor "
+                f"{fold.name}, trained on the other floors.",
             }
             desc = f"{name} fold {k}/{len(folds)} {fold.name}"
             with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:
-                tracker.log_provenance(fold_run, cfg, overrides, {"git": git})
+                tracker.log_params(fold_run, fold_params(fold))
+                log_fold_inputs(tracker, fold_run, cfg, fold, digest, root)
                 if cfg.fusion.name == "late_overlay":
                     if set(sources.get(fold.name, {})) != {"rgb", "second"}:
                         raise RuntimeError(f"no finished single-modality fold run for {fold.name}")
                     result = overlay_fold(cfg, tracker, fold, samples, sources[fold.name])
                 else:
-                    result = run_fold(cfg, fold, samples, progress=progress, desc=desc)
+                    live = tracker.live_losses(fold_run)
+                    result = run_fold(
+                        cfg, fold, samples, progress=progress, desc=desc, on_validate=live
+                    )
                 log_fold(tracker, fold_run, result, samples)
             results.append(result)
             f1 = result.points["max_f1"]["f1"]
@@ -355,10 +444,10 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         else:
             values["val_loss"] = float(np.mean([r.training.best_val_loss for r in results]))
         values |= {f"f1.{r.fold.name}": r.points["max_f1"]["f1"] for r in results}
-        values |= {  # the fold average, like every Table I number
-            f"trivial_{m}": float(np.mean([r.trivial[m] for r in results])) for m in METRICS
-        }
+        outcome.trivial = {m: float(np.mean([r.trivial[m] for r in results])) for m in METRICS}
+        values |= {f"trivial_{m}": v for m, v in outcome.trivial.items()}  # the fold average
         tracker.log_metrics(run_id, values)
+        tracker.client.set_tag(run_id, "threshold", f"{outcome.points['max_f1']['threshold']:.4f}")
         series = {r.fold.name: r.curves for r in results} | {"mean": mean}
         log_curves(tracker, run_id, mean, series, name)
         outcome.folds = [(r.fold.name, r.points["max_f1"]) for r in results]

@@ -256,6 +256,7 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     from .tracking import (
         Tracker,
         file_digest,
+        flat_params,
         git_state,
         library_versions,
         temp_dir,
@@ -288,17 +289,29 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
         "profile": cfg.profile.name,
         "config_hash": spec_hash(s),
         "seed": str(seed),
-        "git_commit": git["commit"],
-        "git_dirty": git["dirty"],
+        "mlflow.source.git.commit": git["commit"],
+        "mlflow.source.git.dirty": git["dirty"],
+        "mlflow.source.name": "python -m trip_exp.pretrain",
+        "mlflow.source.type": "LOCAL",
+        "mlflow.note.content": f"The twin-pretrained {modality} FCN-32s of the "
+        f"{cfg.profile.name} profile: the CPU stand-in for the NYUDv2 nets the paper starts from.",
         "host": platform.node(),
         "pid": str(os.getpid()),
     } | {f"version.{k}": v for k, v in library_versions().items()}
     with tracker.run(f"pretrain-{modality}", tags) as run_id:
         tracker.client.log_dict(run_id, s, "spec.json")
+        tracker.log_params(run_id, flat_params(OmegaConf.create(s)))
         if git["diff"]:
             tracker.client.log_text(run_id, git["diff"], "git.diff")
         result = train(
-            model, train_set, val_set, tcfg, seed, desc=f"pretrain {modality}", progress=progress
+            model,
+            train_set,
+            val_set,
+            tcfg,
+            seed,
+            desc=f"pretrain {modality}",
+            progress=progress,
+            on_validate=tracker.live_losses(run_id),
         )
         miou, per_class = mean_iou(model, val_set, tcfg)
         state = {
@@ -324,13 +337,11 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
             {
                 "val_miou": miou,
                 "val_loss": result.best_val_loss,
-                "best_iteration": result.best_iteration,
                 "train_seconds": result.seconds,
             },
         )
+        tracker.client.set_tag(run_id, "best_iteration", str(result.best_iteration))
         tracker.log_metrics(run_id, {f"val_iou.{c}": v for c, v in record["val_iou"].items()})
-        tracker.log_history(run_id, "val_loss_history", result.val_history)
-        tracker.log_history(run_id, "train_loss", result.train_history)
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
         with temp_dir() as tmp:  # written aside, moved into place: never a half file

@@ -283,9 +283,10 @@ def csv_text(rows: list[Row]) -> str:
                 "" if ours is None else f"{ours - r.paper[m]:+.2f}",
             ]
         metrics = r.run.data.metrics if r.run else {}
+        threshold = r.run.data.tags.get("threshold", "") if r.run else ""
         vals += [
             f"{metrics['val_loss']:.6g}" if "val_loss" in metrics else "",
-            f"{metrics['threshold']:.3f}" if "threshold" in metrics else "",
+            f"{float(threshold):.3f}" if threshold else "",
             str(r.candidates),
             r.run.info.run_id if r.run else "",
             r.run.info.run_name if r.run else "",
@@ -527,10 +528,11 @@ def write_report(
     tags = sample.data.tags if sample else {}
     header = (
         f"Experiment `{experiment}` (profile `{tags.get('profile', '?')}`, data digest "
-        f"`{tags.get('data_digest', '?')[:12]}`, code `{tags.get('git_commit', '?')[:10]}`"
-        f"{' dirty' if tags.get('git_dirty') == 'true' else ''}). Each cell: ours [95 % "
-        "bootstrap interval over the test frames, resampled within each fold] / the paper's "
-        "(difference), percent. Ours is the max-F1 point of the fold-averaged curves (the "
+        f"`{tags.get('data_digest', '?')[:12]}`, code "
+        f"`{tags.get('mlflow.source.git.commit', '?')[:10]}`"
+        f"{' dirty' if tags.get('mlflow.source.git.dirty') == 'true' else ''}). Each cell: "
+        "ours [95 % bootstrap interval over the test frames, resampled within each fold] / the "
+        "paper's (difference), percent. Ours is the max-F1 point of the fold-averaged curves (the "
         "folds' curves averaged at every threshold, one threshold for all folds), which is "
         "how we read the paper's 'averaged performance from cross validation'; it is not the "
         "mean of each fold's own best point. Bold is the best of ours in each column; rows "

@@ -244,6 +244,7 @@ class ProfileConfig:
     input: Size = field(default_factory=Size)
     twin: TwinSize = field(default_factory=TwinSize)
     pretrain: PretrainSettings = field(default_factory=PretrainSettings)
+    system_metrics: bool = False  # the tracking default of this profile
 
 
 @dataclass
@@ -252,6 +253,7 @@ class TrackingConfig:
     uri: str | None = None
     experiment: str | None = None
     timeout_s: float = 60
+    system_metrics: bool = False  # CPU, memory, GPU use of each approach run (MLflow)
 
 
 @dataclass

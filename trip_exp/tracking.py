@@ -37,6 +37,7 @@ UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
 # data set's content digest).
 UNHASHED_DATA = ("cache_dir",)
+UNHASHED_PROFILE = ("system_metrics",)  # what is tracked, not what is computed
 
 
 def default_uri() -> str:
@@ -167,19 +168,37 @@ def ensure_experiment(uri: str, name: str) -> str:
         client = client_for(uri)
         exp = client.get_experiment_by_name(name)
         if exp is not None:
+            if exp.tags.get(EXPERIMENT_KIND) != MODEL_TRAINING:  # made by an older version
+                for key, value in EXPERIMENT_TAGS.items():
+                    client.set_experiment_tag(exp.experiment_id, key, value)
             return exp.experiment_id
         location = None
         if uri.startswith("sqlite:///"):
             store = Path(uri.removeprefix("sqlite:///")).parent
             location = (store / "mlartifacts" / name).as_uri()
         try:
-            return client.create_experiment(name, artifact_location=location)
+            return client.create_experiment(name, artifact_location=location, tags=EXPERIMENT_TAGS)
         except MlflowException:  # a server store: created by another client meanwhile
             time.sleep(0.5)
             exp = client.get_experiment_by_name(name)
             if exp is None:
                 raise
             return exp.experiment_id
+
+
+# MLflow 3's UI opens an experiment in its GenAI view unless it is tagged as model training.
+EXPERIMENT_KIND, MODEL_TRAINING = "mlflow.experimentKind", "custom_model_development"
+EXPERIMENT_TAGS = {
+    EXPERIMENT_KIND: MODEL_TRAINING,
+    "mlflow.experiment.primaryMetric.name": "f1",
+    "mlflow.experiment.primaryMetric.greaterIsBetter": "true",
+    "mlflow.note.content": (
+        "Trip hazard detection on construction sites (McMahon et al., RA-L 2017): one run per "
+        "approach (fusion x modality, fold-averaged metrics at the max-F1 threshold), one "
+        "child run per cross-validation fold. `python -m trip_exp.report` logs Tables I and "
+        "II to a `report` run."
+    ),
+}
 
 
 # --- provenance ------------------------------------------------------------------------------
@@ -193,6 +212,8 @@ def hashed_config(cfg: DictConfig) -> dict:
         data.get("train", {}).pop(key, None)
     for key in UNHASHED_DATA:
         data.get("data", {}).pop(key, None)
+    for key in UNHASHED_PROFILE:
+        data.get("profile", {}).pop(key, None)
     return data
 
 
@@ -270,9 +291,18 @@ def flat_params(cfg: DictConfig) -> dict[str, str]:
             out[prefix[:-1]] = redact(str(node))[:6000]
 
     data = OmegaConf.to_container(cfg, resolve=True)
-    data.pop("hydra", None)
+    for key in NOT_PARAMS:
+        data.pop(key, None)
+    for key in NOT_DATA_PARAMS:
+        data.get("data", {}).pop(key, None)
     walk(data, "")
     return out
+
+
+# Not logged as params (the full config is the run's config.yaml): how the job was run, not
+# what it computed; the twin's size is already there as profile.twin.*.
+NOT_PARAMS = ("hydra", "tracking", "resume", "dry_run", "receipt", "grids")
+NOT_DATA_PARAMS = ("cache_dir", "height", "width", "frames")
 
 
 # What `dvc repro` itself writes while it runs: not a change of the code that made a run.
@@ -379,18 +409,28 @@ class Tracker:
         )
 
     @contextmanager
-    def run(self, name: str, tags: dict, parent: str | None = None) -> Iterator[str]:
+    def run(
+        self, name: str, tags: dict, parent: str | None = None, system_metrics: bool = False
+    ) -> Iterator[str]:
         """A run that ends FINISHED, FAILED (exception, logged as `error.txt` and the `error`
-        tag) or KILLED (SIGTERM or Ctrl-C); the exception is re-raised."""
+        tag) or KILLED (SIGTERM or Ctrl-C); the exception is re-raised. `system_metrics`:
+        CPU, memory and GPU use sampled every 10 s (MLflow's monitor)."""
         tags = {k: str(v) for k, v in tags.items()}
         if parent:
             tags["mlflow.parentRunId"] = parent
         run = self.client.create_run(self.experiment_id, tags=tags, run_name=name)
         run_id = run.info.run_id
+        monitor = None
+        if system_metrics:
+            from mlflow.system_metrics.system_metrics_monitor import SystemMetricsMonitor
+
+            monitor = SystemMetricsMonitor(run_id, sampling_interval=10, tracking_uri=self.uri)
+            monitor.start()
         try:
             yield run_id
         except (Killed, KeyboardInterrupt) as err:
             self._end(run_id, "KILLED", f"{type(err).__name__}: {err}")
+            print(f"run {name} ({run_id}) ended KILLED", file=sys.stderr)
             raise
         except BaseException as err:
             failure = tracking_failure(err, self.uri)
@@ -405,6 +445,9 @@ class Tracker:
             raise
         else:
             self.client.set_terminated(run_id, "FINISHED")
+        finally:
+            if monitor is not None:
+                monitor.finish()
 
     def _end(self, run_id: str, status: str, message: str, trace: str = "") -> bool:
         """End the run with `status`; True when the traceback was logged as error.txt."""
@@ -427,13 +470,16 @@ class Tracker:
             self.client.set_terminated(run_id, status)
         return written
 
-    def log_provenance(self, run_id: str, cfg: DictConfig, overrides, provenance: dict) -> None:
+    def log_params(self, run_id: str, values: dict) -> None:
         from mlflow.entities import Param
 
-        c = self.client
-        params = [Param(k, v) for k, v in flat_params(cfg).items()]
+        params = [Param(k, str(v)) for k, v in values.items()]
         for i in range(0, len(params), 100):
-            c.log_batch(run_id, params=params[i : i + 100])
+            self.client.log_batch(run_id, params=params[i : i + 100])
+
+    def log_provenance(self, run_id: str, cfg: DictConfig, overrides, provenance: dict) -> None:
+        c = self.client
+        self.log_params(run_id, flat_params(cfg))
         c.log_text(run_id, redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
         c.log_dict(run_id, {"overrides": [redact(o) for o in overrides]}, "overrides.json")
         if provenance["git"]["diff"]:
@@ -454,8 +500,37 @@ class Tracker:
         for i in range(0, len(metrics), 1000):
             self.client.log_batch(run_id, metrics=metrics[i : i + 1000])
 
+    def live_losses(self, run_id: str):
+        """An `on_validate` for `train.train`: the training and validation losses logged at
+        each validation, the iteration as their step, so they can be watched as a net trains."""
+
+        def log(train_losses, val):
+            self.log_history(run_id, "train_loss", train_losses)
+            self.log_history(run_id, "val_loss_history", [val])
+
+        return log
+
     def log_file(self, run_id: str, path: Path, artifact_path: str | None = None) -> None:
         self.client.log_artifact(run_id, str(path), artifact_path)
+
+    def log_table(self, run_id: str, columns: dict, name: str) -> None:
+        """Columns as an MLflow table (`<name>.json`, shown by the UI's artifact view and
+        comparable across runs in its evaluation view)."""
+        data = {k: [float(x) for x in v] for k, v in columns.items()}
+        self.client.log_table(run_id, data=data, artifact_file=f"{name}.json")
+
+    def log_dataset(
+        self, run_id: str, name: str, digest: str, source: Path, role: str, profile: dict
+    ) -> None:
+        """The data a run used, as an MLflow dataset input: `role` (train, val, test or
+        cross-validation) is its context; `profile` says what it holds."""
+        from mlflow.entities import Dataset, DatasetInput, InputTag
+
+        dataset = Dataset(
+            name, digest[:16], "local", str(source), profile=json.dumps(profile, sort_keys=True)
+        )
+        tags = [InputTag("mlflow.data.context", role)]
+        self.client.log_inputs(run_id, datasets=[DatasetInput(dataset, tags)])
 
     def download(self, run_id: str, path: str, dst: Path) -> Path:
         return Path(self.client.download_artifacts(run_id, path, str(dst)))
@@ -611,8 +686,11 @@ def provenance_tags(
         "config_hash": chash,
         "resume_key": key,
         "code_fingerprint": code_fingerprint(),
-        "git_commit": git["commit"],
-        "git_dirty": git["dirty"],
+        "mlflow.source.git.commit": git["commit"],
+        "mlflow.source.git.dirty": git["dirty"],
+        "mlflow.source.name": "python -m trip_exp",
+        "mlflow.source.type": "LOCAL",
+        "mlflow.user": _user(),
         "data_digest": digest,
         "data_root": str(roots[0]),
         "seed": str(cfg.seed),
@@ -626,6 +704,15 @@ def provenance_tags(
     }
     tags.update({f"version.{k}": v for k, v in library_versions().items()})
     return tags
+
+
+def _user() -> str:
+    import getpass
+
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):  # no passwd entry (some containers)
+        return str(os.getuid())
 
 
 @contextmanager

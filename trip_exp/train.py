@@ -148,9 +148,12 @@ def train(
     seed: int,
     desc: str = "train",
     progress: bool = True,
+    on_validate=None,
 ) -> TrainResult:
     """Train in place for `train.iterations` steps of one frame each; the model ends holding
-    the snapshot with the lowest validation loss (the last one when there is no val set)."""
+    the snapshot with the lowest validation loss (the last one when there is no val set).
+    `on_validate(train_losses, (iteration, val_loss))`, if given, sees each validation with
+    the training losses since the one before, as (iteration, loss) pairs (live logging)."""
     if not any(p.requires_grad for p in model.parameters()):
         raise ValueError("the model has nothing to train")
     if not train_set:
@@ -187,6 +190,9 @@ def train(
             else:
                 val = value
             result.val_history.append((it, val))
+            if on_validate is not None:
+                since = result.val_history[-2][0] if len(result.val_history) > 1 else 0
+                on_validate(result.train_history[since:], (it, val))
             if val < result.best_val_loss:
                 result.best_val_loss, result.best_iteration = val, it
                 best_state = copy.deepcopy(model.state_dict())

@@ -16,6 +16,7 @@ profile:
     iterations: 3000
     val_every: 250
     lr: 1.0e-3
+  system_metrics: false   # tracking.system_metrics: sample CPU, memory and GPU use
 model:
   init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise
   depth_from: d    # depth streams from the twin's depth net (from its HHA net they stay near

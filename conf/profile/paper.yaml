@@ -16,6 +16,7 @@ profile:
     iterations: 20000
     val_every: 1000
     lr: 1.0e-4
+  system_metrics: true   # tracking.system_metrics: sample CPU, memory and GPU use
 model:
   init: weights   # the NYUDv2 files in model.weights.*
 train:

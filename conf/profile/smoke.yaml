@@ -14,6 +14,7 @@ profile:
     iterations: 6
     val_every: 3
     lr: 1.0e-3
+  system_metrics: false   # tracking.system_metrics: sample CPU, memory and GPU use
 model:
   init: twin
   depth_from: d

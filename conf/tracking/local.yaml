@@ -3,3 +3,4 @@ name: local
 uri: null
 experiment: null   # null: trip_exp-<profile>-<data>
 timeout_s: 60      # an unreachable server: give up after this long (all retries), naming it
+system_metrics: ${profile.system_metrics}   # CPU, memory and GPU use, every 10 s (on for profile=paper)
