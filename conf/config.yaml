@@ -11,6 +11,7 @@ defaults:
   - optimiser: sgd_caffe
   - profile: cpu   # picks the optimiser too; an explicit optimiser=... wins
   - tracking: local
+  - override hydra/help: trip_exp
 
 seed: 0
 resume: true        # skip an approach already FINISHED with the same config hash

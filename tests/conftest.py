@@ -83,8 +83,9 @@ def make_dataset(root: Path, frames=(3, 2, 2), hha=False) -> dict[str, list[dict
     return written
 
 
-def run_app(*args, env=None, **kw):
-    """`python -m trip_exp ARGS` from the project root, with extra environment variables."""
+def run_app(*args, env=None, cwd=None, **kw):
+    """`python -m trip_exp ARGS` from the project root (unless `cwd`), with extra environment
+    variables."""
     import os
     import subprocess
     import sys
@@ -95,7 +96,7 @@ def run_app(*args, env=None, **kw):
         [sys.executable, "-m", "trip_exp", *args],
         capture_output=True,
         text=True,
-        cwd=PROJECT_ROOT,
+        cwd=cwd or PROJECT_ROOT,
         env={**os.environ, **(env or {})},
         **kw,
     )
@@ -114,7 +115,7 @@ def start_app(*args, env=None, cwd=None, **kw):
         [sys.executable, "-m", "trip_exp", *args],
         cwd=cwd or PROJECT_ROOT,
         env={**os.environ, **(env or {})},
-        stdout=subprocess.PIPE,
+        stdout=kw.pop("stdout_file", subprocess.PIPE),
         stderr=kw.pop("stderr", subprocess.PIPE),
         text=True,
         **kw,

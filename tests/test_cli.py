@@ -23,6 +23,14 @@ def test_help_lists_the_groups():
         "profile: cpu, paper, smoke",
     ]:
         assert line in proc.stdout
+    # The app's own page: what it is, each profile with its cost, examples.
+    assert "McMahon et al., RA-L 2017" in proc.stdout
+    for profile in ("smoke", "cpu", "paper"):
+        assert f"\n  {profile} " in proc.stdout
+    assert "Table I in about" in proc.stdout and "dry_run=true" in proc.stdout
+    assert "python -m trip_exp -m fusion=early,mid,late_overlay,late_prop modality=d,hha" in (
+        proc.stdout
+    )
 
 
 VALID = [
@@ -174,3 +182,36 @@ def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
         overlay = compose("config", ["fusion=late_overlay", "modality=hha", "profile=smoke"])
         single = compose("config", ["fusion=none", f"modality={modality}", "profile=smoke"])
     assert config_hash(single_modality(overlay, modality)) == config_hash(single)
+
+
+def test_a_dry_run_writes_nothing_and_estimates_each_job(tmp_path, cache):
+    """No store, no Hydra folder, no status file; per job run or skip, what it implies and a
+    time; a sweep total. Estimates come from runs already made on this host."""
+    import os
+
+    store = tmp_path / "store"
+    uri = f"sqlite:///{store}/mlflow.db"
+    args = ["profile=smoke", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sweep"]
+    sweep = ["-m", "fusion=none,late_overlay", "modality=d", *args]
+    proc = run_app(*sweep, "dry_run=true", cwd=tmp_path, env=cache)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert not list(tmp_path.iterdir()), "a dry run wrote files"
+    lines = proc.stdout.splitlines()
+    assert [line.split()[0] for line in lines if not line.startswith((" ", "dry run"))] == [
+        "run",
+        "run",
+    ]
+    assert "first runs fusion=none modality=rgb" in proc.stdout
+    assert "dry run: 2 job(s), 2 to run;" in lines[-1]
+    # After the colour and depth nets ran, the sweep would skip one and estimate the other.
+    ran = run_app("fusion=none", "modality=d", *args, f"hydra.run.dir={tmp_path}/r", env=cache)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    files = sorted(str(p) for p in store.rglob("*"))
+    proc = run_app(*sweep, "dry_run=true", cwd=tmp_path, env=cache)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert sorted(str(p) for p in store.rglob("*")) == files
+    assert os.path.getsize(store / "mlflow.db") > 0
+    assert "skip fusion=none modality=d" in proc.stdout
+    assert "uses none-d: finished as run" in proc.stdout
+    assert "first runs fusion=none modality=rgb: ~" in proc.stdout
+    assert "dry run: 2 job(s), 1 to run, 1 to skip; about " in proc.stdout

@@ -104,9 +104,10 @@ def test_grid_mid_launches_sixteen_jobs():
         "hydra.sweep.dir=/tmp/trip_exp_dry",
     )
     assert proc.returncode == 0, proc.stderr
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("dry run:")]
+    lines = [line for line in proc.stdout.splitlines() if line.startswith(("run ", "skip "))]
     assert len(lines) == 16 and len(set(lines)) == 16
-    assert all("fusion=mid modality=hha" in line for line in lines)
+    assert all("fusion=mid" in line and "modality=hha" in line for line in lines)
+    assert "dry run: 16 job(s)" in proc.stdout
 
 
 @pytest.mark.parametrize(
@@ -122,7 +123,7 @@ def test_other_sweeps_expand(sweep, jobs):
         "hydra.sweep.dir=/tmp/trip_exp_dry",
     )
     assert proc.returncode == 0, proc.stderr
-    assert sum(line.startswith("dry run:") for line in proc.stdout.splitlines()) == jobs
+    assert sum(line.startswith(("run ", "skip ")) for line in proc.stdout.splitlines()) == jobs
 
 
 JOBLIB = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "train.threads=1")
@@ -570,3 +571,49 @@ def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
     )
     assert {"threshold", "precision", "recall", "f1", "trip_iou", "trip_obj_det"} <= set(table)
     assert len(table) >= 1000
+
+
+def test_sweep_progress_counts_the_jobs_done(tmp_path):
+    import json
+
+    from trip_exp.callbacks import STATUS_FILE
+    from trip_exp.progress import SweepProgress
+
+    for i, status in enumerate(["FINISHED", "SKIPPED", "FINISHED"]):
+        (tmp_path / str(i)).mkdir()
+        (tmp_path / str(i) / STATUS_FILE).write_text(json.dumps({"status": status}))
+    line = SweepProgress(tmp_path, 8, STATUS_FILE).line()
+    assert line.startswith("sweep: 3/8 jobs done (2 FINISHED, 1 SKIPPED), 0 min in, ETA ~")
+
+
+@pytest.mark.slow
+def test_a_job_piped_to_a_file_shows_progress_every_30_s(tmp_path, cache):
+    """No terminal: bars become plain lines every 15 s, folds print their job ETA."""
+    log = tmp_path / "job.log"
+    with open(log, "w") as out:
+        job = start_app(
+            "fusion=none",
+            "modality=rgb",
+            "profile=smoke",
+            "train.iterations=4000",
+            "train.val_every=1000",
+            f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+            f"hydra.run.dir={tmp_path}/run",
+            env=cache | {"PYTHONUNBUFFERED": "1"},
+            stderr=subprocess.STDOUT,
+            stdout_file=out,
+        )
+        seen, last, gaps = 0, time.monotonic(), []
+        deadline = time.monotonic() + 75
+        while job.poll() is None and time.monotonic() < deadline:
+            time.sleep(1)
+            size = log.stat().st_size
+            if size > seen:
+                seen, now = size, time.monotonic()
+                gaps.append(now - last)
+                last = now
+        job.kill()
+        job.wait()
+    text = log.read_text()
+    assert "\r" not in text and "it/s" in text, text[-2000:]
+    assert len(gaps) >= 3 and max(gaps[1:]) <= 31, gaps

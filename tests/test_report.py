@@ -107,6 +107,14 @@ def test_report_tables_select_by_validation_loss(tmp_path, capsys):
     assert (out / "curves" / "table1-none-rgb.csv").is_file()
     arts = {a.path for a in tracker.client.list_artifacts(chosen, "report")}
     assert "report/fig_pr_nonfusion.png" in arts
+    # One place in MLflow compares the approaches: the report run.
+    exp = tracker.client.get_experiment(tracker.experiment_id)
+    (report,) = tracker.client.search_runs([exp.experiment_id], "tags.level = 'report'")
+    logged = {a.path for a in tracker.client.list_artifacts(report.info.run_id)}
+    assert {"table1.json", "table2.json", "claims.md", "fig_pr_nonfusion.png"} <= logged
+    table = tracker.client.load_table(exp.experiment_id, "table1.json", [report.info.run_id])
+    assert len(table) == 11 and "f1_ours" in table and "f1_paper" in table
+    assert "Tables I and II" in report.data.tags["mlflow.note.content"]
     assert not list(tmp_path.glob(".report-*"))  # the temporary folder is gone
 
 

@@ -199,3 +199,27 @@ def test_bad_spec_is_one_clear_error(tmp_path):
     proc = synth(tmp_path / "y", "--frames", "3,3")
     assert proc.returncode != 0
     assert proc.stderr.strip() == "error: frames must be 4 positive counts, got (3, 3)"
+
+
+def test_an_interrupted_render_leaves_no_half_twin(tmp_path, monkeypatch):
+    """Ctrl-C while rendering removes the partial folder; one of a process that is gone
+    (SIGKILL) is removed by the next render."""
+    done = []
+
+    def interrupted(task):
+        if len(done) == 3:
+            raise KeyboardInterrupt
+        done.append(task)
+        return real(task)
+
+    real = s._frame_task
+    monkeypatch.setattr(s, "_frame_task", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        s.generate(s.TwinSpec(0, 40, 64, (2, 2, 2, 2)), tmp_path / "twin", progress=False)
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(s, "_frame_task", real)
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    (tmp_path / f"twin.partial-{gone.pid}" / "colour").mkdir(parents=True)
+    s.generate(s.TwinSpec(0, 40, 64, (1, 1, 1, 1)), tmp_path / "twin", progress=False)
+    assert [p.name for p in tmp_path.iterdir()] == ["twin"]

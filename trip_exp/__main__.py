@@ -8,6 +8,7 @@ recorded (FAILED in MLflow, listed at the end of the sweep) and the other jobs g
 from __future__ import annotations
 
 import json
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -17,7 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from .callbacks import STATUS_FILE
+from .callbacks import STATUS_FILE, SWEEP_JOBS
 from .config import ConfigError, check_command_line, check_overrides, run_app
 from .data import DataError, configured_root
 from .metrics import METRICS
@@ -42,7 +43,9 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
         print(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
     print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
     if uri.startswith("sqlite:"):
-        print(f"browse: mlflow ui --backend-store-uri {uri}   (then http://127.0.0.1:5000)")
+        print(
+            f"browse: mlflow ui --backend-store-uri {uri} --workers 1   (then http://127.0.0.1:5000)"
+        )
     else:
         print(f"browse: {redact(uri)}")
 
@@ -148,11 +151,26 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         sys.exit(code)
 
 
+def dry_run(job: list[str]) -> bool:
+    from hydra import compose, initialize_config_dir
+
+    from .config import CONF_DIR
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return bool(compose("config", overrides=job).dry_run)
+
+
 if __name__ == "__main__":
     try:
         check_overrides(sys.argv[1:])
-        check_command_line(sys.argv[1:])
-    except ConfigError as err:
+        jobs = check_command_line(sys.argv[1:])
+        if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
+            from .plan import show
+
+            show(jobs)
+            sys.exit(0)
+        os.environ[SWEEP_JOBS] = str(len(jobs))
+    except (ConfigError, DataError) as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
     try:

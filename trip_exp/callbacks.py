@@ -5,14 +5,19 @@ every job (`stopping`), and list the jobs that did not finish at the end."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from .progress import SweepProgress
 from .stopping import follow_parent, mark_sweep_process, stop_on_signals
 
 STATUS_FILE = "trip_exp_status.json"
+SWEEP_JOBS = "TRIP_EXP_SWEEP_JOBS"  # how many jobs the sweep has (set by `python -m trip_exp`)
+# The sweep's progress line, kept off the callback: launchers pickle callbacks to workers.
+_PROGRESS: list[SweepProgress] = []
 
 
 class SweepCallback(Callback):
@@ -25,8 +30,13 @@ class SweepCallback(Callback):
         follow_parent()
         if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
             ensure_experiment(uri, name)
+        jobs = int(os.environ.get(SWEEP_JOBS, "0"))
+        _PROGRESS.append(SweepProgress(Path(config.hydra.sweep.dir), jobs, STATUS_FILE))
+        _PROGRESS[-1].start()
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        while _PROGRESS:
+            _PROGRESS.pop().stop()
         sweep_dir = Path(config.hydra.sweep.dir)
         statuses = [json.loads(p.read_text()) for p in sorted(sweep_dir.glob(f"*/{STATUS_FILE}"))]
         bad = [s for s in statuses if s.get("status") not in ("FINISHED", "SKIPPED")]

@@ -3,6 +3,7 @@ values in range, all before any data is read or any run is created."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import sys
@@ -85,28 +86,29 @@ def composition_error(err: BaseException) -> str:
     return " ".join(str(err).split())
 
 
-def check_command_line(args: list[str], config_name: str = "config") -> None:
+def check_command_line(args: list[str], config_name: str = "config") -> list[list[str]]:
     """Compose the config once per value of every swept key (``train.iterations=5,abc``,
     the ``hydra.sweeper.params`` of a ``+sweep=`` file) before Hydra launches a job: with the
     basic launcher a bad third value would otherwise fail after two jobs ran. Type, choice and
-    range errors come back as one ConfigError; options Hydra handles itself are left to it."""
+    range errors come back as one ConfigError; options Hydra handles itself are left to it.
+    Returns the jobs, each as its list of overrides, in Hydra's order (none: Hydra's own)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     if any(a.startswith("-") and a not in ("-m", "--multirun") for a in args):
-        return  # --help, --cfg, -cn ...: Hydra's own
+        return []  # --help, --cfg, -cn ...: Hydra's own
     parser = OverridesParser.create()
     plain = [a for a in args if not a.startswith("-")]
     try:
         with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            overrides = parser.parse_overrides(plain)
-            first = [_first_value(o) for o in overrides]
-            base = compose(config_name, overrides=first, return_hydra_config=True)
+            given = parser.parse_overrides(plain)
+            base = compose(config_name, [_first_value(o) for o in given], return_hydra_config=True)
             params = base.hydra.sweeper.get("params") or {}
-            overrides += parser.parse_overrides([f"{k}={v}" for k, v in params.items()])
-            first += [_first_value(o) for o in overrides[len(first) :]]
+            # Like Hydra's basic sweeper: the sweep file's params first, the command line after.
+            overrides = parser.parse_overrides([f"{k}={v}" for k, v in params.items()]) + given
+            first = [_first_value(o) for o in overrides]
             for i, override in enumerate(overrides):
                 if not override.is_sweep_override():
                     continue
@@ -120,6 +122,13 @@ def check_command_line(args: list[str], config_name: str = "config") -> None:
                 check_values(compose(config_name, overrides=first))
     except (HydraException, OmegaConfBaseException) as err:
         raise ConfigError(composition_error(err)) from None
+    choices = [
+        [f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
+        if o.is_sweep_override()
+        else [o.input_line]
+        for o in overrides
+    ]
+    return [list(job) for job in itertools.product(*choices)]
 
 
 def _first_value(override) -> str:

@@ -5,6 +5,7 @@ saved test predictions of the two matching single-modality runs (running them if
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from .data.layout import drop_frames
 from .locking import named_lock
 from .metrics import METRICS, Scores, frame_stats, object_pixels, operating_points, scores_of
 from .models import build_model, start_weights
+from .progress import eta
 from .train import TrainResult, predict, train
 
 
@@ -409,7 +411,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         sources, overlay_val = {}, None
         if cfg.fusion.name == "late_overlay":
             sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress, roots)
-        results = []
+        results, started = [], time.monotonic()
         for k, fold in enumerate(folds, 1):
             fold_tags = tags | {
                 "level": "fold",
@@ -435,7 +437,8 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
                 log_fold(tracker, fold_run, result, samples)
             results.append(result)
             f1 = result.points["max_f1"]["f1"]
-            print(f"{desc}: max F1 {100 * f1:.1f}%")
+            left = eta(time.monotonic() - started, k, len(folds))
+            print(f"{desc}: max F1 {100 * f1:.1f}% (job ETA {left})", flush=True)
         mean = average([r.curves for r in results])
         outcome.points = operating_points(mean)
         values = point_metrics(outcome.points)

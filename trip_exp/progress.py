@@ -1,10 +1,14 @@
-"""Progress bars for long work, also when output goes to a log file: there a bar redraws at
-most every 30 s (one line each time, postfix updates included), so logs show how far a job
-is without filling up."""
+"""Progress for long work, also when output goes to a log file: there a bar redraws at most
+every 15 s (one line each time, postfix updates included), so logs show how far a job is
+without filling up; and a sweep's own line (jobs done, ETA) every 30 s."""
 
 from __future__ import annotations
 
+import json
 import sys
+import threading
+import time
+from pathlib import Path
 
 from tqdm.auto import tqdm
 
@@ -16,11 +20,66 @@ class _Bar(tqdm):
         super().set_postfix(ordered_dict, refresh=refresh and self._tty, **kwargs)
 
 
+class _LogBar(_Bar):
+    """Without a terminal: each redraw is a plain line (no carriage returns to pile up in a
+    log file), and a bar that closes leaves nothing behind."""
+
+    @staticmethod
+    def status_printer(file):
+        def print_status(text):
+            if text.strip():
+                file.write(text.strip() + "\n")
+                file.flush()
+
+        return print_status
+
+
 def bar(iterable=None, *, show: bool = True, **kwargs):
     """tqdm on stderr; off when `show` is False."""
     tty = sys.stderr.isatty()
-    kwargs.setdefault("mininterval", 0.1 if tty else 30.0)
+    kwargs.setdefault("mininterval", 0.1 if tty else 15.0)
     kwargs.setdefault("leave", tty)
-    b = _Bar(iterable, file=sys.stderr, disable=not show, ascii=not tty, **kwargs)
+    kind = _Bar if tty else _LogBar
+    b = kind(iterable, file=sys.stderr, disable=not show, ascii=not tty, **kwargs)
     b._tty = tty
     return b
+
+
+def eta(elapsed: float, done: int, total: int) -> str:
+    """'~3 min' left at the rate so far, or '?' before anything is done."""
+    if done <= 0 or total <= done:
+        return "?" if total > done else "0 s"
+    left = elapsed / done * (total - done)
+    return f"~{left:.0f} s" if left < 90 else f"~{left / 60:.0f} min"
+
+
+class SweepProgress(threading.Thread):
+    """Prints `sweep: k/N jobs done (...), ETA ...` every `every` seconds from the status
+    files the jobs write into the sweep folder, until stopped."""
+
+    def __init__(self, sweep_dir: Path, total: int, status_file: str, every: float = 30.0):
+        super().__init__(daemon=True, name="sweep-progress")
+        self.sweep_dir, self.total, self.status_file = sweep_dir, total, status_file
+        self.every, self.start_time, self.done = every, time.monotonic(), threading.Event()
+
+    def run(self) -> None:
+        while not self.done.wait(self.every):
+            print(self.line(), file=sys.stderr, flush=True)
+
+    def line(self) -> str:
+        statuses = []
+        for path in self.sweep_dir.glob(f"*/{self.status_file}"):
+            try:
+                statuses.append(json.loads(path.read_text()).get("status", "?"))
+            except (OSError, ValueError):  # being written
+                continue
+        counts = {s: statuses.count(s) for s in sorted(set(statuses))}
+        what = ", ".join(f"{n} {s}" for s, n in counts.items()) or "none yet"
+        elapsed = time.monotonic() - self.start_time
+        total = self.total or "?"
+        left = eta(elapsed, len(statuses), self.total) if self.total else "?"
+        done = f"{len(statuses)}/{total} jobs done ({what})"
+        return f"sweep: {done}, {elapsed / 60:.0f} min in, ETA {left}"
+
+    def stop(self) -> None:
+        self.done.set()

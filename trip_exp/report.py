@@ -498,15 +498,39 @@ def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
                 for i, side in enumerate(("low", "high"))
             ]
             client.log_batch(r.run.info.run_id, metrics=ms)
-    run = client.create_run(exp.experiment_id, tags={"level": "report"}, run_name="report")
+    note = (
+        "Tables I and II of McMahon et al. (RA-L 2017) rebuilt from this experiment's runs: "
+        "`table1.json` / `table2.json` (ours, our 95 % interval, the paper's), the figures "
+        "comparing the approaches (`fig_*.png`) and the paper's claims with their verdicts."
+    )
+    tags = {"level": "report", "mlflow.note.content": note, "mlflow.source.name": "report"}
+    run = client.create_run(exp.experiment_id, tags=tags, run_name="report")
     rid = run.info.run_id
     for v in verdicts:
         client.set_tag(rid, f"claim.{v.claim['id']}", v.verdict)
     client.log_artifact(rid, str(tmp / "claims.md"))
     client.log_artifact(rid, str(tmp / "claims.csv"))
-    for name in ("table1.md", "table2.md"):
+    for name in ("table1.md", "table2.md", "metrics.json"):
         client.log_artifact(rid, str(tmp / name))
+    for table, name in (("I", "table1.json"), ("II", "table2.json")):
+        mine = [r for r in rows if r.table == table]
+        client.log_table(rid, data=table_columns(mine), artifact_file=name)
+    for fig in sorted(tmp.glob("fig_*.png")):
+        client.log_artifact(rid, str(fig))
     client.set_terminated(rid, "FINISHED")
+
+
+def table_columns(rows: list[Row]) -> dict[str, list]:
+    """A table's rows as MLflow table columns: approach, then per metric ours, our 95 %
+    interval and the paper's (percent; empty where an approach has no finished run)."""
+    columns: dict[str, list] = {"approach": [" ".join(r.label) for r in rows]}
+    for m in METRICS:
+        columns[f"{m}_ours"] = [r.ours(m) for r in rows]
+        columns[f"{m}_ci95_low"] = [r.ci[m][0] if r.ci else None for r in rows]
+        columns[f"{m}_ci95_high"] = [r.ci[m][1] if r.ci else None for r in rows]
+        columns[f"{m}_paper"] = [r.paper[m] for r in rows]
+    columns["run_id"] = [r.run.info.run_id if r.run else "" for r in rows]
+    return columns
 
 
 def write_report(

@@ -266,21 +266,17 @@ class TrainConfig:
 
 
 @dataclass
-class Groups:
+class ExperimentConfig:
     # Options with keys of their own are typed by their schema_<group>_<option> (register).
-    model: Any = MISSING
-    optimiser: Any = MISSING
+    fusion: Any = MISSING
     modality: ModalityConfig = field(default_factory=ModalityConfig)
+    model: Any = MISSING
+    data: Any = MISSING
+    folds: FoldsConfig = field(default_factory=FoldsConfig)
+    optimiser: Any = MISSING
     profile: ProfileConfig = field(default_factory=ProfileConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
-
-
-@dataclass
-class ExperimentConfig(Groups):
-    fusion: Any = MISSING
-    data: Any = MISSING
-    folds: FoldsConfig = field(default_factory=FoldsConfig)
     seed: int = 0
     resume: bool = True
     dry_run: bool = False
@@ -290,7 +286,13 @@ class ExperimentConfig(Groups):
 
 
 @dataclass
-class PretrainConfig(Groups):
+class PretrainConfig:
+    modality: ModalityConfig = field(default_factory=ModalityConfig)
+    model: Any = MISSING
+    optimiser: Any = MISSING
+    profile: ProfileConfig = field(default_factory=ProfileConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
     out: str | None = None
     out_dir: str | None = None
 

@@ -529,18 +529,30 @@ class Tracker:
         dataset = Dataset(
             name, digest[:16], "local", str(source), profile=json.dumps(profile, sort_keys=True)
         )
+        from mlflow.exceptions import MlflowException
+
         tags = [InputTag("mlflow.data.context", role)]
-        self.client.log_inputs(run_id, datasets=[DatasetInput(dataset, tags)])
+        # MLflow checks whether the dataset exists, then inserts it: two jobs logging the same
+        # one at once collide (UNIQUE constraint). Under the store lock, and once more after.
+        for attempt in (1, 2):
+            try:
+                with store_lock(self.uri):
+                    return self.client.log_inputs(run_id, datasets=[DatasetInput(dataset, tags)])
+            except MlflowException as err:
+                if attempt == 2 or "UNIQUE constraint" not in str(err):
+                    raise
+                time.sleep(0.5)
 
     def download(self, run_id: str, path: str, dst: Path) -> Path:
         return Path(self.client.download_artifacts(run_id, path, str(dst)))
 
 
-def already_finished(cfg: DictConfig) -> tuple[str, str] | None:
+def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | None:
     """(run id, run name) of the FINISHED approach run with this config's resume key, or None
     (also when resume=false, or the twin is not generated yet). Cheap: no torch, the data
     digest cached by file sizes and times, and for a local sqlite store not even MLflow, so a
-    repeated sweep costs little more than Hydra's start-up."""
+    repeated sweep costs little more than Hydra's start-up. `create=False` (a dry run) never
+    creates the store or the experiment."""
     from .data import existing_root
 
     if not cfg.resume:
@@ -555,8 +567,45 @@ def already_finished(cfg: DictConfig) -> tuple[str, str] | None:
     try:
         return _finished_in_sqlite(uri, name, key)
     except LookupError:  # not a local sqlite store, or one this reader does not understand
+        if not create:
+            if uri.startswith("sqlite:///"):
+                return None  # no store yet: nothing finished
+            exp = client_for(uri).get_experiment_by_name(name)
+            if exp is None:
+                return None
+            filt = f"tags.resume_key = '{key}' and attributes.status = 'FINISHED'"
+            runs = client_for(uri).search_runs([exp.experiment_id], filt, max_results=10)
+            runs = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+            return (runs[0].info.run_id, runs[0].info.run_name) if runs else None
         run = Tracker(uri, name).finished_run(key)
         return None if run is None else (run.info.run_id, run.info.run_name)
+
+
+_SECONDS_SQL = """
+SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
+JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'fold'
+JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
+JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fusion' AND f.value = ?
+JOIN tags mo ON mo.run_uuid = r.run_uuid AND mo.key = 'modality' AND (? IS NULL OR mo.value = ?)
+JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
+JOIN tags par ON par.run_uuid = r.run_uuid AND par.key = 'mlflow.parentRunId'
+JOIN params p ON p.run_uuid = par.value AND p.key = 'train.iterations'
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
+"""
+
+
+def measured_seconds_per_iteration(
+    uri: str, profile: str, host: str, fusion: str, modality: str | None
+) -> float | None:
+    """Mean training seconds per iteration of the FINISHED fold runs of this approach (any
+    modality when None), profile and host in a local sqlite store (read-only); else None."""
+    try:
+        rows = _read_store(uri, _SECONDS_SQL, (profile, host, fusion, modality, modality))
+    except LookupError:
+        return None
+    value = rows[0][0] if rows else None
+    return float(value) if value else None
 
 
 _FINISHED_SQL = """

@@ -961,8 +961,29 @@ def generate(
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not force:
         raise FileExistsError(f"{out} exists and is not empty; pass --force to replace it")
+    remove_dead_partials(out)
     tmp = out.with_name(f"{out.name}.partial-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        _render(spec, tmp, jobs, preview, progress, hha)
+    except BaseException:  # Ctrl-C, SIGTERM, a full disk: no half twin is left behind
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out.exists():
+        shutil.rmtree(out)
+    tmp.rename(out)
+    return out
+
+
+def remove_dead_partials(out: Path) -> None:
+    """Half-rendered twins of processes that are gone (SIGKILL): never reused, so removed."""
+    for old in out.parent.glob(f"{out.name}.partial-*"):
+        pid = old.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _render(spec: TwinSpec, tmp: Path, jobs: int, preview: bool, progress: bool, hha: bool):
     for name in SEQUENCES:
         for sub in ("colour", "depth", "labels"):
             (tmp / name / sub).mkdir(parents=True)
@@ -991,10 +1012,6 @@ def generate(
     (tmp / "twin.json").write_text(json.dumps(meta, indent=2) + "\n")
     if preview:
         write_previews(tmp)
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.rename(out)
-    return out
 
 
 def _bar(it, total: int, show: bool):
@@ -1055,7 +1072,14 @@ def twin_camera(spec: TwinSpec) -> np.ndarray:
 
 
 def write_previews(root: Path, rows: int = 6) -> list[Path]:
-    """One contact sheet per floor: colour, depth (no reading in black), labels over colour."""
+    """One contact sheet per floor: colour, depth (metres, a colour bar; black where the
+    sensor had no reading) and the labels over colour, each column titled, with a legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
     from .layout import discover, read_frame
 
     out_dir = Path(root) / "preview"
@@ -1063,31 +1087,51 @@ def write_previews(root: Path, rows: int = 6) -> list[Path]:
     written = []
     for seq in discover(root):
         picks = np.linspace(0, len(seq.frames) - 1, min(rows, len(seq.frames))).round().astype(int)
-        lines = []
-        for k in picks:
+        h, w = read_frame(seq.frames[0], DEPTH_UNIT_M).shape
+        height = 13 * len(picks) * h / (3 * w) + 1.0
+        fig, axes = plt.subplots(
+            len(picks), 3, figsize=(13, height), squeeze=False, layout="constrained"
+        )
+        cmap = plt.get_cmap("turbo").with_extremes(bad="black")
+        for row, k in zip(axes, picks, strict=True):
             f = read_frame(seq.frames[k], DEPTH_UNIT_M)
-            lines.append(np.hstack([f.colour, _depth_picture(f.depth), _label_picture(f)]))
-        sheet = np.vstack(lines)
+            row[0].imshow(f.colour)
+            row[0].set_ylabel(f"frame {f.files.index}", fontsize=8)
+            lo, hi = KINECT_RANGE_M
+            shown = row[1].imshow(np.ma.masked_equal(f.depth, 0), cmap=cmap, vmin=lo, vmax=hi)
+            row[2].imshow(_label_picture(f))
+            for ax in row:
+                ax.set_xticks([])
+                ax.set_yticks([])
+        titles = ("colour", "depth (black: no reading)", "trip labels over colour")
+        for ax, title in zip(axes[0], titles, strict=True):
+            ax.set_title(title, fontsize=10)
+        fig.colorbar(shown, ax=axes[:, 1].tolist(), shrink=0.6, label="depth (metres)")
+        legend = [
+            Patch(color=(1.0, 0.16, 0.16), label="trip hazard (binary_labels)"),
+            Patch(facecolor="none", edgecolor=(1.0, 1.0, 0.0), label="one object (objects)"),
+        ]
+        fig.legend(handles=legend, loc="outside lower center", ncol=2, fontsize=9, frameon=False)
+        fig.suptitle(f"{seq.name}: {len(seq.frames)} frames, {len(picks)} shown")
         path = out_dir / f"{seq.name}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
         written.append(path)
     return written
 
 
-def _depth_picture(depth: np.ndarray) -> np.ndarray:
-    lo, hi = KINECT_RANGE_M
-    scaled = np.clip((depth - lo) / (hi - lo), 0, 1)
-    pic = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
-    pic[depth == 0] = 0
-    return cv2.cvtColor(pic, cv2.COLOR_BGR2RGB)
-
-
 def _label_picture(frame) -> np.ndarray:
+    """Colour dimmed, trip pixels red, each object outlined in yellow and, when it is thin
+    (a cable), boxed as well so that it does not vanish at preview size."""
     pic = (frame.colour * 0.5).astype(np.uint8)
     pic[frame.labels > 0] = (255, 40, 40)
+    thickness = max(1, round(frame.shape[1] / 400))
     for mask in frame.objects:
-        contours, _ = cv2.findContours(
-            mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
-        )
-        cv2.drawContours(pic, contours, -1, (255, 255, 255), 1)
+        m = mask.astype(np.uint8)
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(pic, contours, -1, (255, 255, 0), thickness)
+        x, y, bw, bh = cv2.boundingRect(m)
+        if min(bw, bh) <= 3 * thickness:
+            corner, end = (x - 4, y - 4), (x + bw + 4, y + bh + 4)
+            cv2.rectangle(pic, corner, end, (255, 255, 0), thickness)
     return pic

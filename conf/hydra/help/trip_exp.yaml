@@ -1,0 +1,37 @@
+# `python -m trip_exp --help`: the app, its groups, the profiles with their measured cost.
+app_name: trip_exp
+header: |
+  trip_exp: one approach of "Multi-Modal Trip Hazard Affordance Detection On Construction
+  Sites" (McMahon et al., RA-L 2017) over its cross-validation folds, tracked in MLflow.
+  An approach is a fusion (none, early, mid, late_overlay, late_prop) of colour with a
+  modality (d: raw depth, hha: HHA); fusion=none takes one modality alone (rgb, d or hha).
+  Each job is an MLflow run with one child run per fold; a repeated job whose config, data,
+  code and starting weights are unchanged is skipped (resume=false reruns it).
+footer: |
+  == Profiles (profile=...) ==
+    smoke  seconds per job, for tests (tiny nets, a 60 x 96 twin)
+    cpu    the default: small nets pretrained on the synthetic twin first; Table I in about
+           40 min on a 2-core laptop CPU (`dvc repro`, 2 jobs side by side), a single approach
+           a few minutes; `dry_run=true` estimates a command from the runs you already made
+    paper  the paper's setting: 540 x 960, VGG16 at width 1, Caffe SGD; needs a GPU and the
+           NYUDv2 weights (model.weights.rgb=... model.weights.hha=...); not measured here
+
+  == Examples ==
+    python -m trip_exp fusion=late_prop modality=hha               # one approach, 4 folds
+    python -m trip_exp -m fusion=early,mid,late_overlay,late_prop modality=d,hha
+    python -m trip_exp +sweep=table1 hydra/launcher=joblib train.threads=1   # Table I
+    python -m trip_exp +sweep=grid_mid modality=hha grid=paper      # the paper's grid (16 jobs)
+    python -m trip_exp +sweep=table1 dry_run=true                   # what would run, how long
+    python -m trip_exp data=trip_dataset data.root=/path/to/K2      # the real data set
+    mlflow ui --backend-store-uri sqlite:///<project>/mlflow.db --workers 1   # 127.0.0.1:5000
+
+  Sweeps: sweeps/README.md. Powered by Hydra (https://hydra.cc); --hydra-help for its flags.
+template: |
+  ${hydra.help.header}
+  == Configuration groups (group=option) ==
+  $APP_CONFIG_GROUPS
+
+  == Config (override any key: train.iterations=100) ==
+  $CONFIG
+
+  ${hydra.help.footer}

@@ -1,0 +1,178 @@
+"""``dry_run=true``: what a command would run, without Hydra's output folders, without creating
+or writing any MLflow store. Per job: run or skip (already finished with the same resume key),
+the runs it implies (late overlay's single-modality nets, nets to pretrain) and its estimated
+wall time; a sweep total at the end.
+
+Estimates come from measured seconds per training iteration: the FINISHED fold runs of the
+same approach, profile and host in the store (read-only), else of any approach of the profile
+on this host (scaled by the number of streams), else the figures measured for the profile on
+a 2-core laptop CPU when the results were committed (`MEASURED`)."""
+
+from __future__ import annotations
+
+import platform
+import sys
+
+from omegaconf import DictConfig
+
+# Seconds per iteration of one training stream (validation included) and per pretraining
+# iteration, measured by `dvc repro` at the committed results: 2-core CPU, 1 thread per job.
+MEASURED = {
+    "cpu": {"stream": 0.0, "pretrain": 0.0},
+    "smoke": {"stream": 0.01, "pretrain": 0.01},
+}
+
+
+def show(jobs: list[list[str]]) -> None:
+    from hydra import compose, initialize_config_dir
+
+    from .config import CONF_DIR
+
+    total, counts = 0.0, {"run": 0, "skip": 0}
+    unknown = False
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        configs = [(job, compose("config", overrides=job)) for job in jobs]
+    planned: set[str] = set()  # implied runs shared by several jobs are counted once
+    for job, cfg in configs:
+        lines, seconds, verdict = job_plan(cfg, planned)
+        counts[verdict] += 1
+        if seconds is None:
+            unknown = True
+        else:
+            total += seconds
+        shown = [o for o in job if o.split("=")[0] not in ("dry_run", "tracking.uri")]
+        print(f"{verdict:<5}{' '.join(shown) or '(defaults)'}")
+        for line in lines:
+            print(f"       {line}")
+    what = ", ".join(f"{n} to {k}" for k, n in counts.items() if n)
+    estimate = "time unknown" if unknown and not total else f"about {duration(total)}"
+    if unknown and total:
+        estimate += " plus the jobs without a measurement"
+    print(
+        f"dry run: {len(jobs)} job(s), {what}; {estimate} one job at a time on this machine "
+        "(a launcher with n parallel jobs divides this by up to n); nothing was written"
+    )
+
+
+def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | None, str]:
+    """(lines to print, estimated seconds or None, 'run' | 'skip')."""
+    from .experiment import describe
+
+    name = describe(cfg)
+    done = finished(cfg)
+    if done:
+        return [f"{name}: already finished as run {done} (resume=false reruns it)"], 0.0, "skip"
+    lines, seconds = [], 0.0
+    folds = fold_count(cfg)
+    if cfg.fusion.name == "late_overlay":
+        from .experiment import single_modality
+
+        lines.append(f"{name}: trains nothing, combines the fusion=none nets of its floors")
+        for modality in ("rgb", cfg.modality.name):
+            single = single_modality(cfg, modality)
+            key = describe(single)
+            if key in planned:
+                continue
+            planned.add(key)
+            if (run := finished(single)) is not None:
+                lines.append(f"uses {key}: finished as run {run}")
+                continue
+            s = training_seconds(single, folds)
+            seconds = None if s is None or seconds is None else seconds + s
+            lines.append(f"first runs fusion=none modality={modality}: {estimate(s)}")
+        return lines, seconds, "run"
+    s = training_seconds(cfg, folds)
+    its = int(cfg.train.iterations)
+    lines.append(f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}")
+    p = pretraining_seconds(cfg, planned)
+    if p:
+        lines.append(p[0])
+        s = None if s is None or p[1] is None else s + p[1]
+    return lines, s, "run"
+
+
+def finished(cfg: DictConfig) -> str | None:
+    """The run id of the FINISHED approach run with this resume key; never creates a store."""
+    from . import tracking
+
+    if not cfg.resume:
+        return None
+    uri = tracking.tracking_uri(cfg)
+    try:
+        found = tracking.already_finished(cfg, create=False)
+    except LookupError:
+        return None
+    except Exception as err:  # a server that does not answer: say so, plan as if new
+        if (failure := tracking.tracking_failure(err, uri)) is None:
+            raise
+        print(f"warning: {failure}; planning every job as new", file=sys.stderr)
+        return None
+    return None if found is None else found[0]
+
+
+def fold_count(cfg: DictConfig) -> int:
+    from .data import existing_root, make_folds
+    from .data.layout import discover
+
+    if cfg.folds.test != "all":
+        return len(cfg.folds.test)
+    root = existing_root(cfg.data)
+    if root is None:  # the twin: one fold per floor
+        return len(cfg.data.get("frames") or []) or 4
+    return len(make_folds(discover(root, cfg.data.get("hha_root")), "all", 0.1, 0))
+
+
+def training_seconds(cfg: DictConfig, folds: int) -> float | None:
+    rate = seconds_per_iteration(cfg)
+    return None if rate is None else rate * int(cfg.train.iterations) * folds
+
+
+def seconds_per_iteration(cfg: DictConfig) -> float | None:
+    from .tracking import measured_seconds_per_iteration, tracking_uri
+
+    streams = 1 if cfg.fusion.name == "none" else 2
+    measured = measured_seconds_per_iteration(
+        tracking_uri(cfg), cfg.profile.name, platform.node(), cfg.fusion.name, cfg.modality.name
+    )
+    if measured is not None:
+        return measured
+    per_stream = measured_seconds_per_iteration(
+        tracking_uri(cfg), cfg.profile.name, platform.node(), "none", None
+    )
+    if per_stream is None:
+        per_stream = MEASURED.get(cfg.profile.name, {}).get("stream") or None
+    return None if per_stream is None else per_stream * streams
+
+
+def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float | None] | None:
+    """The twin-pretrained nets a job would make first (model.init=twin, not cached yet)."""
+    if cfg.model.init != "twin":
+        return None
+    from .data.dataset import stream_modalities
+    from .pretrain import cache_path
+
+    sources = {
+        "hha" if m == "d" and cfg.model.depth_from == "hha" else m
+        for m in stream_modalities(cfg.fusion.name, cfg.modality.name)
+    }
+    missing = [m for m in sorted(sources) if not cache_path(cfg, m).is_file()]
+    missing = [m for m in missing if f"pretrain-{m}" not in planned]
+    if not missing:
+        return None
+    planned.update(f"pretrain-{m}" for m in missing)
+    rate = MEASURED.get(cfg.profile.name, {}).get("pretrain") or None
+    its = int(cfg.profile.pretrain.iterations)
+    seconds = None if rate is None else rate * its * len(missing)
+    return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
+
+
+def estimate(seconds: float | None) -> str:
+    return "no measurement for this profile yet" if seconds is None else f"~{duration(seconds)}"
+
+
+def duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
