@@ -130,6 +130,7 @@ def run_fold(
 class ApproachOutcome:
     status: str  # FINISHED, SKIPPED (already finished), FAILED, KILLED
     run_id: str | None = None
+    experiment_id: str | None = None
     points: dict | None = None
     folds: list[tuple[str, dict]] = field(default_factory=list)
     trivial: dict[str, float] = field(default_factory=dict)  # fold-averaged, like the points
@@ -394,7 +395,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     tags = provenance_tags(cfg, roots, git := git_state(), chash, key) | {"level": "approach"}
     tags |= weight_tags(weights)
     tags["mlflow.note.content"] = description(cfg, folds)
-    outcome = ApproachOutcome("RUNNING")
+    outcome = ApproachOutcome("RUNNING", experiment_id=tracker.experiment_id)
     system = bool(cfg.tracking.get("system_metrics"))
     with tracker.run(name, tags, system_metrics=system) as run_id:
         outcome.run_id = run_id
