@@ -215,3 +215,13 @@ def test_a_dry_run_writes_nothing_and_estimates_each_job(tmp_path, cache):
     assert "uses none-d: finished as run" in proc.stdout
     assert "first runs fusion=none modality=rgb: ~" in proc.stdout
     assert "dry run: 2 job(s), 1 to run, 1 to skip; about " in proc.stdout
+
+
+@pytest.mark.parametrize(("profile", "on"), [("paper", True), ("cpu", False), ("smoke", False)])
+def test_system_metrics_are_on_by_default_for_the_paper_profile(profile, on):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        assert compose("config", [f"profile={profile}"]).tracking.system_metrics is on
+        assert (
+            compose("config", [f"profile={profile}", "tracking=server"]).tracking.system_metrics
+            is on
+        )

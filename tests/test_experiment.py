@@ -617,3 +617,17 @@ def test_a_job_piped_to_a_file_shows_progress_every_30_s(tmp_path, cache):
     text = log.read_text()
     assert "\r" not in text and "it/s" in text, text[-2000:]
     assert len(gaps) >= 3 and max(gaps[1:]) <= 31, gaps
+
+
+@pytest.mark.slow
+def test_system_metrics_are_sampled_when_asked(tmp_path):
+    """`tracking.system_metrics` (on for profile=paper): MLflow's monitor logs CPU and memory
+    use of the approach run every 10 s."""
+    from trip_exp.tracking import Tracker
+
+    tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "exp")
+    with tracker.run("r", {}, system_metrics=True) as run_id:
+        time.sleep(12)
+    metrics = tracker.client.get_run(run_id).data.metrics
+    assert "system/cpu_utilization_percentage" in metrics, sorted(metrics)
+    assert "system/system_memory_usage_megabytes" in metrics
