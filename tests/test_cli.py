@@ -126,8 +126,11 @@ def test_real_layout_run_names_the_missing_root(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_default_run_prepares_twin_and_folds(tmp_path):
-    proc = run_app("profile=smoke", env={"TRIP_EXP_DATA": str(tmp_path)})
+    """A fresh data cache: the twin is rendered once, the pretrained nets made, then reused."""
+    store = f"tracking.uri=sqlite:///{tmp_path}/store/mlflow.db"
+    proc = run_app("profile=smoke", store, env={"TRIP_EXP_DATA": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
     assert "fusion=late_prop modality=hha" in proc.stdout
     for floor in [
@@ -141,7 +144,9 @@ def test_default_run_prepares_twin_and_folds(tmp_path):
     assert (twin / "twin.json").is_file()
     assert not list(tmp_path.glob("*.partial-*"))
     made = (twin / "twin.json").stat().st_mtime_ns
-    again = run_app("profile=smoke", "folds=ground_floor", env={"TRIP_EXP_DATA": str(tmp_path)})
+    again = run_app(
+        "profile=smoke", "folds=ground_floor", store, env={"TRIP_EXP_DATA": str(tmp_path)}
+    )
     assert again.returncode == 0 and "groundfloorCarPark" in again.stdout
     assert (twin / "twin.json").stat().st_mtime_ns == made  # cached, not regenerated
     assert list(tmp_path.glob("twin-*")) == [twin]

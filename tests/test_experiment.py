@@ -145,6 +145,7 @@ def joblib_sweep(tmp_path, cache, *overrides):
     return uri, proc
 
 
+@pytest.mark.slow
 def test_two_parallel_jobs_on_a_fresh_store(tmp_path, cache):
     uri, proc = joblib_sweep(tmp_path, cache, "fusion=none", "modality=rgb,d", "train.iterations=2")
     assert "sweep: 2 FINISHED" in proc.stdout

@@ -4,9 +4,9 @@ the runs it implies (late overlay's single-modality nets, nets to pretrain) and 
 wall time; a sweep total at the end.
 
 Estimates come from measured seconds per training iteration: the FINISHED fold runs of the
-same approach, profile and host in the store (read-only), else of any approach of the profile
-on this host (scaled by the number of streams), else the figures measured for the profile on
-a 2-core laptop CPU when the results were committed (`MEASURED`)."""
+same approach (model, fusion, modality), profile and host in a local store (read-only), else
+the figures measured for the profile on a 2-core CPU when the results were committed
+(`MEASURED`)."""
 
 from __future__ import annotations
 
@@ -15,11 +15,19 @@ import sys
 
 from omegaconf import DictConfig
 
-# Seconds per iteration of one training stream (validation included) and per pretraining
-# iteration, measured by `dvc repro` at the committed results: 2-core CPU, 1 thread per job.
+# Seconds per training iteration (validation included) of each approach, and per pretraining
+# iteration, as `dvc repro` measured them for the committed results (012d43a): 2-core CPU, two
+# jobs side by side with 1 thread each. smoke: one job alone.
 MEASURED = {
-    "cpu": {"stream": 0.0, "pretrain": 0.0},
-    "smoke": {"stream": 0.01, "pretrain": 0.01},
+    "cpu": {
+        "none": 0.072,
+        "early": 0.076,
+        "mid": 0.134,
+        "late_prop": 0.155,
+        "tripnet": 0.49,
+        "pretrain": 0.092,
+    },
+    "smoke": {"none": 0.019, "early": 0.02, "mid": 0.035, "late_prop": 0.04, "pretrain": 0.02},
 }
 
 
@@ -128,20 +136,40 @@ def training_seconds(cfg: DictConfig, folds: int) -> float | None:
 
 
 def seconds_per_iteration(cfg: DictConfig) -> float | None:
-    from .tracking import measured_seconds_per_iteration, tracking_uri
+    """Measured on this host for this approach and profile (the store's finished fold runs),
+    else the committed measurement (`MEASURED`), else None."""
+    from .tracking import tracking_uri
 
-    streams = 1 if cfg.fusion.name == "none" else 2
-    measured = measured_seconds_per_iteration(
-        tracking_uri(cfg), cfg.profile.name, platform.node(), cfg.fusion.name, cfg.modality.name
-    )
-    if measured is not None:
-        return measured
-    per_stream = measured_seconds_per_iteration(
-        tracking_uri(cfg), cfg.profile.name, platform.node(), "none", None
-    )
-    if per_stream is None:
-        per_stream = MEASURED.get(cfg.profile.name, {}).get("stream") or None
-    return None if per_stream is None else per_stream * streams
+    approach = "tripnet" if cfg.model.name == "tripnet" else cfg.fusion.name
+    args = (cfg.profile.name, platform.node(), cfg.model.name, cfg.fusion.name, cfg.modality.name)
+    try:
+        rows = _read_store(tracking_uri(cfg), SECONDS_SQL, args)
+    except LookupError:  # no local store yet (or a server: its runs may be other machines')
+        rows = []
+    if rows and rows[0][0]:
+        return float(rows[0][0])
+    return MEASURED.get(cfg.profile.name, {}).get(approach)
+
+
+SECONDS_SQL = """
+SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
+JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'fold'
+JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
+JOIN tags md ON md.run_uuid = r.run_uuid AND md.key = 'model' AND md.value = ?
+JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fusion' AND f.value = ?
+JOIN tags mo ON mo.run_uuid = r.run_uuid AND mo.key = 'modality' AND mo.value = ?
+JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
+JOIN tags par ON par.run_uuid = r.run_uuid AND par.key = 'mlflow.parentRunId'
+JOIN params p ON p.run_uuid = par.value AND p.key = 'train.iterations'
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
+"""
+
+
+def _read_store(uri: str, sql: str, args: tuple) -> list[tuple]:
+    from .tracking import _read_store as read  # read-only; never creates the store
+
+    return read(uri, sql, args)
 
 
 def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float | None] | None:
@@ -160,7 +188,7 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     if not missing:
         return None
     planned.update(f"pretrain-{m}" for m in missing)
-    rate = MEASURED.get(cfg.profile.name, {}).get("pretrain") or None
+    rate = MEASURED.get(cfg.profile.name, {}).get("pretrain")
     its = int(cfg.profile.pretrain.iterations)
     seconds = None if rate is None else rate * its * len(missing)
     return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
