@@ -124,10 +124,19 @@ def test_the_workers_of_a_killed_sweep_follow_it(tmp_path, cache):
     deadline = time.time() + 10.0
     while time.time() < deadline and session_processes(proc.pid):
         time.sleep(0.2)
-    left = session_processes(proc.pid)
-    for p in left:
+    left = [(p, command_of(p)) for p in session_processes(proc.pid)]
+    for p, _ in left:
         p.kill()
-    assert not [p for p in left if "resource_tracker" not in " ".join(p.cmdline())]
+    # The multiprocessing resource tracker outlives the workers by design; a process that
+    # ended while being listed (no command line any more) is gone too.
+    assert not [c for _, c in left if c is not None and "resource_tracker" not in c]
+
+
+def command_of(p: psutil.Process) -> str | None:
+    try:
+        return " ".join(p.cmdline())
+    except psutil.Error:  # ended (or a zombie) meanwhile
+        return None
 
 
 @pytest.mark.slow

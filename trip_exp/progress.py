@@ -20,9 +20,23 @@ class _Bar(tqdm):
         super().set_postfix(ordered_dict, refresh=refresh and self._tty, **kwargs)
 
 
+class _Lines:
+    """A stream that drops tqdm's bare carriage returns (a log file would keep them)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        if text.strip("\r"):
+            self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
 class _LogBar(_Bar):
-    """Without a terminal: each redraw is a plain line (no carriage returns to pile up in a
-    log file), and a bar that closes leaves nothing behind."""
+    """Without a terminal: each redraw is a plain line, and a bar that closes prints its
+    final state once (a short bar would otherwise only ever show 0 %)."""
 
     @staticmethod
     def status_printer(file):
@@ -33,14 +47,19 @@ class _LogBar(_Bar):
 
         return print_status
 
+    def close(self):
+        if not self.disable and self.n != self.last_print_n:
+            self.refresh()
+        super().close()
+
 
 def bar(iterable=None, *, show: bool = True, **kwargs):
     """tqdm on stderr; off when `show` is False."""
     tty = sys.stderr.isatty()
     kwargs.setdefault("mininterval", 0.1 if tty else 15.0)
     kwargs.setdefault("leave", tty)
-    kind = _Bar if tty else _LogBar
-    b = kind(iterable, file=sys.stderr, disable=not show, ascii=not tty, **kwargs)
+    kind, stream = (_Bar, sys.stderr) if tty else (_LogBar, _Lines(sys.stderr))
+    b = kind(iterable, file=stream, disable=not show, ascii=not tty, **kwargs)
     b._tty = tty
     return b
 
