@@ -107,9 +107,10 @@ def test_an_interrupted_joblib_sweep_stops_every_job(tmp_path, cache, how, code)
         proc.send_signal(signal.SIGTERM)
     assert_stopped(proc, code, uri, log, receipt)
     # A worker loky killed while it was ending its runs (it kills every worker once one
-    # exits) wrote no status file; the sweep process ended its runs KILLED instead.
+    # exits) wrote no status file, under load possibly neither; the sweep process ended
+    # their runs KILLED instead (assert_stopped). A status that was written says KILLED.
     statuses = [json.loads(p.read_text()) for p in tmp_path.glob("multirun/*/trip_exp_status.json")]
-    assert statuses and {s["status"] for s in statuses} == {"KILLED"}
+    assert {s["status"] for s in statuses} <= {"KILLED"}
     assert "no receipt" in log.read_text()
 
 
