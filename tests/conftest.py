@@ -122,6 +122,50 @@ def start_app(*args, env=None, cwd=None, **kw):
     )
 
 
+def start_mlflow(command: str, *args: str):
+    """`mlflow server|ui ARGS` on a free 127.0.0.1 port, one worker, in a session of its own;
+    (process, url) once it answers /health."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mlflow",
+            command,
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--workers",
+            "1",
+            *args,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 90
+    while time.time() < deadline:
+        try:
+            urllib.request.urlopen(f"{url}/health", timeout=2)
+            return proc, url
+        except OSError:
+            time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)
+    pytest.fail(f"mlflow {command} did not start")
+
+
 @pytest.fixture(autouse=True, scope="session")
 def private_data_cache(tmp_path_factory):
     """Twins and pretrained nets the tests make (also in their subprocesses) go to a folder of

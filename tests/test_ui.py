@@ -9,55 +9,11 @@ import re
 import shutil
 import signal
 import subprocess
-import sys
-import time
-import urllib.request
 
 import pytest
-from conftest import run_app
+from conftest import run_app, start_mlflow
 
 CHROMIUM = shutil.which("chromium")
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_ui(uri: str) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    ui = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "mlflow",
-            "ui",
-            "--backend-store-uri",
-            uri,
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.time() + 90
-    while time.time() < deadline:
-        try:
-            urllib.request.urlopen(f"{url}/health", timeout=2)
-            return ui, url
-        except OSError:
-            time.sleep(0.5)
-    ui.kill()
-    raise AssertionError("mlflow ui did not start")
 
 
 def render(url: str, *, screenshot=None) -> str:
@@ -93,7 +49,7 @@ def test_the_printed_link_opens_the_training_runs_with_the_approaches(tmp_path, 
     assert proc.returncode == 0, proc.stderr[-2000:]
     link = re.search(r"then http://127\.0\.0\.1:5000/(\S+)", proc.stdout)
     assert link, proc.stdout[-2000:]
-    ui, url = start_ui(uri)
+    ui, url = start_mlflow("ui", "--backend-store-uri", uri)
     try:
         page = render(f"{url}/{link[1]}")
         render(f"{url}/{link[1]}", screenshot=tmp_path / "runs.png")

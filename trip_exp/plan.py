@@ -17,7 +17,8 @@ from omegaconf import DictConfig
 
 # Seconds per training iteration (validation included) of each approach, and per pretraining
 # iteration, as `dvc repro` measured them for the committed results (012d43a): 2-core CPU, two
-# jobs side by side with 1 thread each. smoke: one job alone.
+# jobs side by side with 1 thread each. smoke: a fusion=none job alone (the others there come
+# from the store's own runs, or show no estimate).
 MEASURED = {
     "cpu": {
         "none": 0.072,
@@ -27,7 +28,7 @@ MEASURED = {
         "tripnet": 0.49,
         "pretrain": 0.092,
     },
-    "smoke": {"none": 0.019, "early": 0.02, "mid": 0.035, "late_prop": 0.04, "pretrain": 0.02},
+    "smoke": {"none": 0.019},
 }
 
 
@@ -108,8 +109,6 @@ def finished(cfg: DictConfig) -> str | None:
     uri = tracking.tracking_uri(cfg)
     try:
         found = tracking.already_finished(cfg, create=False)
-    except LookupError:
-        return None
     except Exception as err:  # a server that does not answer: say so, plan as if new
         if (failure := tracking.tracking_failure(err, uri)) is None:
             raise
@@ -138,7 +137,7 @@ def training_seconds(cfg: DictConfig, folds: int) -> float | None:
 def seconds_per_iteration(cfg: DictConfig) -> float | None:
     """Measured on this host for this approach and profile (the store's finished fold runs),
     else the committed measurement (`MEASURED`), else None."""
-    from .tracking import tracking_uri
+    from .tracking import _read_store, tracking_uri  # read-only; never creates a store
 
     approach = "tripnet" if cfg.model.name == "tripnet" else cfg.fusion.name
     args = (cfg.profile.name, platform.node(), cfg.model.name, cfg.fusion.name, cfg.modality.name)
@@ -164,12 +163,6 @@ JOIN tags par ON par.run_uuid = r.run_uuid AND par.key = 'mlflow.parentRunId'
 JOIN params p ON p.run_uuid = par.value AND p.key = 'train.iterations'
 WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
 """
-
-
-def _read_store(uri: str, sql: str, args: tuple) -> list[tuple]:
-    from .tracking import _read_store as read  # read-only; never creates the store
-
-    return read(uri, sql, args)
 
 
 def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float | None] | None:
