@@ -92,7 +92,10 @@ def assert_stopped(proc: subprocess.Popen, code: int, uri: str, log: Path, recei
 
 @pytest.mark.parametrize(
     "how, code",
-    [("ctrl-c", 130), ("sigterm", 143)],
+    [
+        pytest.param("ctrl-c", 130, marks=pytest.mark.slow),  # the same path as SIGTERM
+        ("sigterm", 143),
+    ],
     ids=["ctrl-c to the terminal's job", "SIGTERM to the sweep process"],
 )
 def test_an_interrupted_joblib_sweep_stops_every_job(tmp_path, cache, how, code):
