@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 from mlflow.tracking import MlflowClient
@@ -194,3 +195,116 @@ def test_runs_whose_process_is_gone_are_ended_killed_by_the_next_tracker(tmp_pat
     assert "process ended" in status[dead].data.tags["error"]
     assert status[alive].info.status == "RUNNING"
     assert status[elsewhere].info.status == "RUNNING"
+
+
+FAKE_SCONTROL = """#!/bin/sh
+# scontrol show job -o ID, as Slurm answers for the jobs of the test
+case $4 in
+101) echo "JobId=101 JobName=x JobState=NODE_FAIL Reason=NodeDown Restarts=0" ;;
+102) echo "JobId=102 JobName=x JobState=RUNNING Reason=None Restarts=0" ;;
+103) echo "JobId=103 JobName=x JobState=RUNNING Reason=None Restarts=1" ;;
+*) echo "slurm_load_jobs error: Invalid job id specified" >&2; exit 1 ;;
+esac
+"""
+
+
+@pytest.mark.parametrize("slurm", [True, False], ids=["Slurm answers", "no Slurm here"])
+def test_runs_of_a_dead_slurm_job_elsewhere_are_ended_killed(tmp_path, monkeypatch, slurm):
+    """Another node's runs: KILLED when Slurm says their job died with its node (NODE_FAIL),
+    was requeued since the run started, or is gone; left RUNNING while the job runs, and
+    whenever no Slurm can be asked."""
+    from trip_exp.tracking import Tracker
+
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    if slurm:
+        (bin_dir / "scontrol").write_text(FAKE_SCONTROL)
+        (bin_dir / "scontrol").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:/nonexistent" if not slurm else f"{bin_dir}")
+    tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "exp")
+
+    def job_run(job: str, restarts: str = "0") -> str:
+        tags = {"host": "node7", "pid": "4242", "slurm.job_id": job}
+        return tracker.client.create_run(
+            tracker.experiment_id, tags=tags | {"slurm.restart_count": restarts}
+        ).info.run_id
+
+    runs = {"node died": job_run("101"), "running": job_run("102"), "requeued": job_run("103")}
+    runs |= {"this attempt": job_run("103", "1"), "gone": job_run("104")}
+    Tracker(tracker.uri, "exp")
+    got = {what: tracker.client.get_run(r) for what, r in runs.items()}
+    status = {what: r.info.status for what, r in got.items()}
+    if not slurm:
+        assert set(status.values()) == {"RUNNING"}
+        return
+    assert status == {
+        "node died": "KILLED",
+        "running": "RUNNING",
+        "requeued": "KILLED",
+        "this attempt": "RUNNING",
+        "gone": "KILLED",
+    }
+    assert "Slurm job 101 is NODE_FAIL" in got["node died"].data.tags["error"]
+    assert "job 103 was requeued" in got["requeued"].data.tags["error"]
+
+
+RESUMED = (
+    "fusion=none",
+    "modality=rgb",
+    "profile=smoke",
+    "train.threads=1",
+    "train.iterations=120",
+    "train.val_every=40",
+)
+
+
+def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(tmp_path, cache):
+    """SIGTERM in fold 2 (a preemption, `scancel`, a requeue): the run ends KILLED. The same
+    command again continues that run: fold 1 is not trained again, the interrupted fold is
+    trained anew, and the approach's numbers are those of its four finished folds."""
+    from trip_exp.experiment import point_metrics
+    from trip_exp.metrics import average, operating_points, scores_of
+
+    uri, log = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "log"
+    cmd = [sys.executable, "-m", "trip_exp", *RESUMED, f"tracking.uri={uri}"]
+    cmd += [f"hydra.run.dir={tmp_path}/run"]
+    proc = subprocess.Popen(
+        cmd, env={**os.environ, **cache}, stdout=log.open("w"), stderr=subprocess.STDOUT
+    )
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        folds = runs(uri, "fold")
+        if any(r.info.status == "FINISHED" for r in folds) and len(folds) == 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(60) == 143, log.read_text()[-3000:]
+    (first,) = runs(uri, "approach")
+    assert first.info.status == "KILLED"
+    done_before = {
+        r.data.tags["fold"]: r.info.run_id for r in runs(uri, "fold") if r.info.status == "FINISHED"
+    }
+    assert len(done_before) == 1, log.read_text()[-3000:]
+
+    again = subprocess.run(cmd, env={**os.environ, **cache}, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert f"continuing run {first.info.run_id}, which ended KILLED" in again.stdout
+    assert "kept, finished before as run" in again.stdout
+    (approach,) = runs(uri, "approach")
+    assert approach.info.run_id == first.info.run_id
+    assert approach.info.status == "FINISHED"
+    assert approach.data.tags["attempts"] == "2" and "error" not in approach.data.tags
+    folds = runs(uri, "fold")
+    finished = {r.data.tags["fold"]: r for r in folds if r.info.status == "FINISHED"}
+    assert len(finished) == 4 and len(folds) == 5  # the interrupted fold's run stays KILLED
+    assert [r.info.status for r in folds].count("KILLED") == 1
+    for fold, run_id in done_before.items():
+        assert finished[fold].info.run_id == run_id  # kept, not trained again
+    client = MlflowClient(uri)
+    curves = []
+    for r in sorted(finished.values(), key=lambda r: r.info.start_time):  # the folds' order
+        path = client.download_artifacts(r.info.run_id, "frame_stats.npz", str(tmp_path))
+        with np.load(path) as saved:
+            curves.append(scores_of({k: saved[k] for k in saved.files if k != "frames"}).curves())
+    expected = point_metrics(operating_points(average(curves)))
+    assert {k: approach.data.metrics[k] for k in expected} == expected

@@ -276,6 +276,25 @@ def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) ->
         )
 
 
+def kept_fold(tracker, run, fold: Fold) -> FoldResult:
+    """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
+    back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
+    as computed, so the approach's numbers are those of an uninterrupted job."""
+    from .tracking import temp_dir
+
+    with temp_dir() as tmp:
+        path = tracker.download(run.info.run_id, "frame_stats.npz", Path(tmp))
+        with np.load(path) as saved:
+            frames = {k: saved[k] for k in saved.files if k != "frames"}
+    curves = scores_of(frames).curves()
+    m, tags = run.data.metrics, run.data.tags
+    training = None
+    if "val_loss" in m:
+        training = TrainResult(int(tags.get("best_iteration", 0)), m["val_loss"])
+    trivial = {k: m[f"trivial_{k}"] for k in METRICS}
+    return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
+
+
 def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
     from .tracking import temp_dir
 
@@ -386,19 +405,26 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     root, folds, samples = load(cfg)
     roots = input_roots(cfg, root)
     key = resume_key(cfg, roots)  # config, data, code and weights: any change is a new run
+    previous = None
     if cfg.resume:
         done = tracker.finished_run(key)
         if done is not None:
             print(f"{name}: already finished as run {done.info.run_id} (resume=false reruns it)")
             return ApproachOutcome("SKIPPED", done.info.run_id)
+        # A stopped job of the same approach, data and code (preempted, requeued, cancelled):
+        # continue its run and keep the folds it finished.
+        previous = tracker.unfinished_run(key)
     show_plan(cfg, root, folds)
     tags = provenance_tags(cfg, roots, git := git_state(), chash, key) | {"level": "approach"}
     tags |= weight_tags(weights)
     tags["mlflow.note.content"] = description(cfg, folds)
     outcome = ApproachOutcome("RUNNING", experiment_id=tracker.experiment_id)
     system = bool(cfg.tracking.get("system_metrics"))
-    with tracker.run(name, tags, system_metrics=system) as run_id:
+    reopen = previous.info.run_id if previous is not None else None
+    with tracker.run(name, tags, system_metrics=system, reopen=reopen) as run_id:
         outcome.run_id = run_id
+        if reopen:
+            print(f"{name}: continuing run {run_id}, which ended {previous.info.status}")
         tracker.log_provenance(run_id, cfg, overrides, {"git": git})
         digest = tags["data_digest"]
         tracker.log_dataset(
@@ -423,6 +449,11 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
                 f"{fold.name}, trained on the other floors.",
             }
             desc = f"{name} fold {k}/{len(folds)} {fold.name}"
+            kept = tracker.finished_run(fold_tags["resume_key"], run_id) if reopen else None
+            if kept is not None:
+                results.append(kept_fold(tracker, kept, fold))
+                print(f"{desc}: kept, finished before as run {kept.info.run_id}", flush=True)
+                continue
             with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:
                 tracker.log_params(fold_run, fold_params(fold))
                 log_fold_inputs(tracker, fold_run, cfg, fold, digest, root)

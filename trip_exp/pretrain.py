@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import platform
 import sys
 from pathlib import Path
 
@@ -295,8 +294,6 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
         "mlflow.source.type": "LOCAL",
         "mlflow.note.content": f"The twin-pretrained {modality} FCN-32s of the "
         f"{cfg.profile.name} profile: the CPU stand-in for the NYUDv2 nets the paper starts from.",
-        "host": platform.node(),
-        "pid": str(os.getpid()),
     } | {f"version.{k}": v for k, v in library_versions().items()}
     with tracker.run(f"pretrain-{modality}", tags) as run_id:
         tracker.client.log_dict(run_id, s, "spec.json")

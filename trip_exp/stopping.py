@@ -84,7 +84,7 @@ def _on_signal(signum, frame) -> None:
         return
     _stopping = True
     sweep = os.environ.get(SWEEP_PID)
-    if sweep and sweep != str(os.getpid()):  # a worker: the sweep process stops the others
+    if in_worker():  # a worker: the sweep process stops the others
         try:
             os.kill(int(sweep), signal.SIGTERM)
         except OSError:
@@ -118,8 +118,16 @@ def mark_sweep_process(uri: str, experiment: str) -> None:
 
 
 def in_worker() -> bool:
+    """Whether this process is a job the sweep process started itself (a joblib worker). A
+    Slurm job inherits the variable too (sbatch exports the submitting environment) but is
+    not a descendant: it stops on its own and must not signal a pid on another machine."""
     sweep = os.environ.get(SWEEP_PID)
-    return bool(sweep) and sweep != str(os.getpid())
+    if not sweep or sweep == str(os.getpid()):
+        return False
+    try:
+        return any(str(p.pid) == sweep for p in psutil.Process().parents())
+    except psutil.Error:
+        return False
 
 
 _following = False

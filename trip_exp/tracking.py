@@ -98,6 +98,15 @@ def tracking_failure(err: BaseException, uri: str) -> TrackingError | None:
         if getattr(err, "filename", None):
             return TrackingError(f"disk full: cannot write {err.filename}{tail}")
         return TrackingError(f"disk full: tracking store {redact(uri)}: {_first_line(text)}{tail}")
+    refused = re.search(r"error code (401|403)\b", text)
+    if isinstance(err, MlflowException) and refused:
+        why = {
+            "401": "refused the credentials (HTTP 401): set MLFLOW_TRACKING_USERNAME and "
+            "MLFLOW_TRACKING_PASSWORD",
+            "403": "denied this user access to the experiment (HTTP 403): ask its admin for "
+            "EDIT permission",
+        }[refused.group(1)]
+        return TrackingError(f"tracking server {redact(uri)} {why}{tail}")
     causes = ("Connection refused", "timed out", "Name or service not known", "Max retries")
     if isinstance(err, MlflowException) and (
         "API request to" in text or any(c in text for c in causes)
@@ -403,6 +412,18 @@ class Tracker:
         found = [r for r in runs if parent or "mlflow.parentRunId" not in r.data.tags]
         return found[0] if found else None
 
+    def unfinished_run(self, key: str):
+        """The newest approach run with this resume key that ended KILLED or FAILED (a job
+        preempted, requeued, or stopped): the one a rerun continues, keeping its finished
+        folds."""
+        filt = f"tags.resume_key = '{key}' and attributes.status != 'FINISHED'"
+        filt += " and attributes.status != 'RUNNING' and attributes.status != 'SCHEDULED'"
+        runs = self.client.search_runs(
+            [self.experiment_id], filt, max_results=20, order_by=["attributes.start_time DESC"]
+        )
+        found = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
+        return found[0] if found else None
+
     def children(self, run_id: str):
         return self.client.search_runs(
             [self.experiment_id], f"tags.`mlflow.parentRunId` = '{run_id}'", max_results=1000
@@ -410,16 +431,32 @@ class Tracker:
 
     @contextmanager
     def run(
-        self, name: str, tags: dict, parent: str | None = None, system_metrics: bool = False
+        self,
+        name: str,
+        tags: dict,
+        parent: str | None = None,
+        system_metrics: bool = False,
+        reopen: str | None = None,
     ) -> Iterator[str]:
         """A run that ends FINISHED, FAILED (exception, logged as `error.txt` and the `error`
-        tag) or KILLED (SIGTERM or Ctrl-C); the exception is re-raised. `system_metrics`:
-        CPU, memory and GPU use sampled every 10 s (MLflow's monitor)."""
-        tags = {k: str(v) for k, v in tags.items()}
+        tag) or KILLED (SIGTERM, Ctrl-C, or a Slurm preemption's exit); the exception is
+        re-raised. `system_metrics`: CPU, memory and GPU use sampled every 10 s (MLflow's
+        monitor). `reopen`: the id of an ended run to continue (RUNNING again, its `error`
+        tag removed, `attempts` counted) instead of creating one."""
+        tags = {k: str(v) for k, v in tags.items()} | process_tags()
         if parent:
             tags["mlflow.parentRunId"] = parent
-        run = self.client.create_run(self.experiment_id, tags=tags, run_name=name)
-        run_id = run.info.run_id
+        if reopen:
+            run_id = reopen
+            old = self.client.get_run(run_id).data.tags
+            tags["attempts"] = str(int(old.get("attempts", "1")) + 1)
+            if "error" in old:
+                self.client.delete_tag(run_id, "error")
+            self.client.update_run(run_id, status="RUNNING")
+            self._set_tags(run_id, tags)
+        else:
+            run = self.client.create_run(self.experiment_id, tags=tags, run_name=name)
+            run_id = run.info.run_id
         monitor = None
         if system_metrics:
             from mlflow.system_metrics.system_metrics_monitor import SystemMetricsMonitor
@@ -428,7 +465,8 @@ class Tracker:
             monitor.start()
         try:
             yield run_id
-        except (Killed, KeyboardInterrupt) as err:
+        except (Killed, KeyboardInterrupt, SystemExit) as err:
+            # SystemExit: submitit's exit after requeueing a preempted or timed-out job
             self._end(run_id, "KILLED", f"{type(err).__name__}: {err}")
             print(f"run {name} ({run_id}) ended KILLED", file=sys.stderr)
             raise
@@ -448,6 +486,11 @@ class Tracker:
         finally:
             if monitor is not None:
                 monitor.finish()
+
+    def _set_tags(self, run_id: str, tags: dict[str, str]) -> None:
+        from mlflow.entities import RunTag
+
+        self.client.log_batch(run_id, tags=[RunTag(k, v) for k, v in tags.items()])
 
     def _end(self, run_id: str, status: str, message: str, trace: str = "") -> bool:
         """End the run with `status`; True when the traceback was logged as error.txt."""
@@ -581,33 +624,6 @@ def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | 
         return None if run is None else (run.info.run_id, run.info.run_name)
 
 
-_SECONDS_SQL = """
-SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
-JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'fold'
-JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
-JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
-JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fusion' AND f.value = ?
-JOIN tags mo ON mo.run_uuid = r.run_uuid AND mo.key = 'modality' AND (? IS NULL OR mo.value = ?)
-JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
-JOIN tags par ON par.run_uuid = r.run_uuid AND par.key = 'mlflow.parentRunId'
-JOIN params p ON p.run_uuid = par.value AND p.key = 'train.iterations'
-WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
-"""
-
-
-def measured_seconds_per_iteration(
-    uri: str, profile: str, host: str, fusion: str, modality: str | None
-) -> float | None:
-    """Mean training seconds per iteration of the FINISHED fold runs of this approach (any
-    modality when None), profile and host in a local sqlite store (read-only); else None."""
-    try:
-        rows = _read_store(uri, _SECONDS_SQL, (profile, host, fusion, modality, modality))
-    except LookupError:
-        return None
-    value = rows[0][0] if rows else None
-    return float(value) if value else None
-
-
 _FINISHED_SQL = """
 SELECT r.run_uuid, r.name FROM runs r
 JOIN experiments e ON e.experiment_id = r.experiment_id
@@ -659,18 +675,22 @@ def _finished_in_sqlite(uri: str, experiment: str, key: str) -> tuple[str, str] 
 
 
 _RUNNING_SQL = """
-SELECT r.run_uuid, r.start_time, p.value FROM runs r
-JOIN experiments e ON e.experiment_id = r.experiment_id
-JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
-JOIN tags p ON p.run_uuid = r.run_uuid AND p.key = 'pid'
+SELECT r.run_uuid, r.start_time,
+  (SELECT value FROM tags t WHERE t.run_uuid = r.run_uuid AND t.key = 'host'),
+  (SELECT value FROM tags t WHERE t.run_uuid = r.run_uuid AND t.key = 'pid'),
+  (SELECT value FROM tags t WHERE t.run_uuid = r.run_uuid AND t.key = 'process_start'),
+  (SELECT value FROM tags t WHERE t.run_uuid = r.run_uuid AND t.key = 'slurm.job_id'),
+  (SELECT value FROM tags t WHERE t.run_uuid = r.run_uuid AND t.key = 'slurm.restart_count')
+FROM runs r JOIN experiments e ON e.experiment_id = r.experiment_id
 WHERE e.name = ? AND e.lifecycle_stage = 'active' AND r.status = 'RUNNING'
   AND r.lifecycle_stage = 'active'
 """
+_RUNNING_TAGS = ("host", "pid", "process_start", "slurm.job_id", "slurm.restart_count")
 
 
 def _process_gone(pid: int, started_ms: int) -> bool:
-    """Whether the process that started a run at `started_ms` is gone (its pid free, or
-    taken by a process started later)."""
+    """Whether the process that was `pid` at `started_ms` is gone (its pid free, or taken by
+    a process started later)."""
     import psutil
 
     try:
@@ -684,28 +704,77 @@ def _process_gone(pid: int, started_ms: int) -> bool:
         return False
 
 
-def dead_runs(uri: str, experiment: str) -> list[str]:
-    """RUNNING runs of `experiment` started on this host by a process that is gone (killed
-    by SIGKILL or the OOM killer, or stopped before it could end them)."""
-    host = platform.node()
+# Slurm job states in which a job's processes may still be computing.
+SLURM_ALIVE = ("RUNNING", "COMPLETING", "SUSPENDED", "STOPPED", "CONFIGURING", "RESIZING")
+
+
+def slurm_job(job_id: str) -> tuple[str, int] | None:
+    """(state, restart count) of a Slurm job from `scontrol`; ("GONE", 0) when Slurm no
+    longer knows it; None when there is no Slurm to ask (no `scontrol`, no controller)."""
     try:
-        rows = _read_store(uri, _RUNNING_SQL, (host, experiment))
+        out = subprocess.run(
+            ["scontrol", "show", "job", "-o", job_id],
+            capture_output=True,
+            text=True,
+            timeout=20,
+            check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if out.returncode != 0:
+        return ("GONE", 0) if "Invalid job id" in out.stderr else None
+    fields = dict(f.split("=", 1) for f in out.stdout.split() if "=" in f)
+    return fields.get("JobState", "UNKNOWN"), int(fields.get("Restarts", "0") or 0)
+
+
+def _why_dead(row: dict, host: str, slurm: dict) -> str:
+    """Why a RUNNING run's computation is gone ("" while it may go on): on this host its
+    process is; elsewhere its Slurm job ended, was requeued since (preempted, or its node
+    died), or is unknown to Slurm."""
+    pid = row["pid"] or ""
+    if row["host"] == host and pid.isdigit():
+        if int(pid) == os.getpid():
+            return ""
+        started = int(row["process_start"] or row["started"] or 0)
+        gone = _process_gone(int(pid), started)
+        return "killed: its process ended without closing the run" if gone else ""
+    job = row["slurm.job_id"]
+    if not job:
+        return ""  # another machine, no scheduler to ask: leave it
+    if job not in slurm:
+        slurm[job] = slurm_job(job)
+    if slurm[job] is None:
+        return ""
+    state, restarts = slurm[job]
+    if restarts > int(row["slurm.restart_count"] or 0):
+        return f"killed: its Slurm job {job} was requeued (now {state}) without closing the run"
+    if state not in SLURM_ALIVE:
+        return f"killed: its Slurm job {job} is {state} without having closed the run"
+    return ""
+
+
+def dead_runs(uri: str, experiment: str) -> dict[str, str]:
+    """RUNNING runs of `experiment` whose computation is gone (`_why_dead`), with why: killed
+    by SIGKILL or the OOM killer, on a node that died, or stopped before it could end them."""
+    try:
+        found = _read_store(uri, _RUNNING_SQL, (experiment,))
+        rows = [dict(zip(("run_id", "started", *_RUNNING_TAGS), r, strict=True)) for r in found]
     except LookupError:  # not a local sqlite store: ask MLflow
         client = client_for(uri)
         exp = client.get_experiment_by_name(experiment)
         if exp is None:
-            return []
+            return {}
         runs = client.search_runs(
-            [exp.experiment_id],
-            f"attributes.status = 'RUNNING' and tags.host = '{host}'",
-            max_results=1000,
+            [exp.experiment_id], "attributes.status = 'RUNNING'", max_results=5000
         )
-        rows = [(r.info.run_id, r.info.start_time, r.data.tags.get("pid", "")) for r in runs]
-    return [
-        run_id
-        for run_id, started, pid in rows
-        if pid.isdigit() and int(pid) != os.getpid() and _process_gone(int(pid), started or 0)
-    ]
+        rows = [
+            {"run_id": r.info.run_id, "started": r.info.start_time}
+            | {k: r.data.tags.get(k) for k in _RUNNING_TAGS}
+            for r in runs
+        ]
+    host, slurm = platform.node(), {}
+    why = {row["run_id"]: _why_dead(row, host, slurm) for row in rows}
+    return {run_id: text for run_id, text in why.items() if text}
 
 
 def close_dead_runs(uri: str, experiment: str) -> int:
@@ -713,11 +782,11 @@ def close_dead_runs(uri: str, experiment: str) -> int:
     gone = dead_runs(uri, experiment)
     if gone:
         client = client_for(uri)
-        for run_id in gone:
-            client.set_tag(run_id, "error", "killed: its process ended without closing the run")
+        for run_id, why in gone.items():
+            client.set_tag(run_id, "error", why)
             client.set_terminated(run_id, "KILLED")
         print(
-            f"{experiment}: marked {len(gone)} run(s) KILLED whose process on this host is gone",
+            f"{experiment}: marked {len(gone)} run(s) KILLED whose process or Slurm job is gone",
             file=sys.stderr,
         )
     return len(gone)
@@ -748,10 +817,30 @@ def provenance_tags(
         "model": cfg.model.name,
         "profile": cfg.profile.name,
         "folds": cfg.folds.name,
-        "host": platform.node(),
-        "pid": str(os.getpid()),
     }
     tags.update({f"version.{k}": v for k, v in library_versions().items()})
+    return tags
+
+
+def process_tags() -> dict[str, str]:
+    """Where a run is computed: host and pid, and inside a Slurm job its id, array task, node
+    and requeue count, so that a run left RUNNING can be checked against its process or job."""
+    env = os.environ
+    import psutil
+
+    started = int(psutil.Process().create_time() * 1000)
+    tags = {"host": platform.node(), "pid": str(os.getpid()), "process_start": str(started)}
+    if "SLURM_JOB_ID" in env:
+        tags["slurm.job_id"] = env["SLURM_JOB_ID"]
+        tags["slurm.restart_count"] = env.get("SLURM_RESTART_COUNT", "0")
+        for tag, var in (
+            ("slurm.array_job_id", "SLURM_ARRAY_JOB_ID"),
+            ("slurm.array_task_id", "SLURM_ARRAY_TASK_ID"),
+            ("slurm.node", "SLURMD_NODENAME"),
+            ("slurm.partition", "SLURM_JOB_PARTITION"),
+        ):
+            if env.get(var):
+                tags[tag] = env[var]
     return tags
 
 
