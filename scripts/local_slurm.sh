@@ -32,7 +32,7 @@ install() {
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge >/dev/null
 }
 
-write_conf() {
+write_conf() {  # the same file for the same machine: `start` may rewrite it
     local cpus mem
     cpus=$(nproc)
     mem=$(awk '/MemTotal/ {print int($2 / 1024 * 0.9)}' /proc/meminfo)
@@ -63,7 +63,7 @@ AccountingStorageType=accounting_storage/none
 ReturnToService=2
 JobRequeue=1
 KillWait=15
-SlurmdTimeout=60
+SlurmdTimeout=20
 NodeName=$HOST CPUs=$cpus RealMemory=$mem State=UNKNOWN
 PartitionName=local Nodes=$HOST Default=YES MaxTime=INFINITE State=UP OverSubscribe=NO
 CONF
@@ -97,8 +97,13 @@ start)
     need_root start
     install
     start_munge
-    [ -f "$CONF" ] || write_conf
-    running "$STATE/slurmctld.pid" || slurmctld -f "$CONF"
+    old=$(cat "$CONF" 2>/dev/null || true)
+    write_conf
+    if running "$STATE/slurmctld.pid"; then
+        [ "$old" = "$(cat "$CONF")" ] || scontrol reconfigure
+    else
+        slurmctld -f "$CONF"
+    fi
     for _ in $(seq 50); do scontrol ping >/dev/null 2>&1 && break; sleep 0.2; done
     running "$STATE/slurmd.pid" || slurmd -f "$CONF"
     wait_idle

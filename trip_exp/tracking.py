@@ -723,8 +723,10 @@ def slurm_job(job_id: str) -> tuple[str, int] | None:
         return None
     if out.returncode != 0:
         return ("GONE", 0) if "Invalid job id" in out.stderr else None
-    fields = dict(f.split("=", 1) for f in out.stdout.split() if "=" in f)
-    return fields.get("JobState", "UNKNOWN"), int(fields.get("Restarts", "0") or 0)
+    # An array's first task has the array's id: `show job` then lists every task, one a line.
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith(f"JobId={job_id} ")), "")
+    fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
+    return fields.get("JobState", "GONE"), int(fields.get("Restarts", "0") or 0)
 
 
 def _why_dead(row: dict, host: str, slurm: dict) -> str:

@@ -8,3 +8,6 @@ tasks_per_node: 1
 cpus_per_task: 8
 mem_gb: 64
 timeout_min: 720
+max_num_timeout: 3   # a job that hits its time limit requeues itself up to 3 times, keeping its finished folds
+additional_parameters:
+  requeue: true      # requeued, not failed, when preempted or when its node dies
