@@ -148,6 +148,9 @@ def client_for(uri: str):
         # each retry of an unreachable server; the job names the server once when it gives up
         logging.getLogger("urllib3.connectionpool").setLevel(logging.ERROR)
         os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+        # A server's "View run at" line on every run's end (one more request): the job
+        # prints its own link to the runs.
+        os.environ.setdefault("MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT", "true")
         _CLIENTS[uri] = MlflowClient(tracking_uri=uri)
     return _CLIENTS[uri]
 
