@@ -67,6 +67,10 @@ stages:
         - trip_exp/train.py
         - trip_exp/metrics.py
         - trip_exp/tracking.py
+        - trip_exp/store.py
+        - trip_exp/provenance.py
+        - trip_exp/sqlite_reader.py
+        - trip_exp/liveness.py
         - trip_exp/data/__init__.py
         - trip_exp/data/layout.py
         - trip_exp/data/folds.py
@@ -102,6 +106,10 @@ stages:
       - trip_exp/train.py
       - trip_exp/metrics.py
       - trip_exp/tracking.py
+      - trip_exp/store.py
+      - trip_exp/provenance.py
+      - trip_exp/sqlite_reader.py
+      - trip_exp/liveness.py
       - trip_exp/data/__init__.py
       - trip_exp/data/layout.py
       - trip_exp/data/folds.py

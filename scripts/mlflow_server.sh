@@ -57,6 +57,11 @@ server_running() { [ -f "$DIR/mlflow.pid" ] && kill -0 "$(cat "$DIR/mlflow.pid")
 start_db() {
     mkdir -p "$DIR"
     chmod 755 "$DIR"
+    if [ "$(id -u)" = 0 ] && ! runuser -u postgres -- test -x "$DIR"; then
+        echo "mlflow_server.sh: the postgres user cannot reach $DIR (a parent folder is" \
+            "private); set TRIP_EXP_SERVER_DIR to a folder under /tmp or /srv" >&2
+        exit 2
+    fi
     local pw
     pw=$(secret db_password)
     if [ ! -f "$PGDATA/PG_VERSION" ]; then

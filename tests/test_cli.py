@@ -181,7 +181,7 @@ def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
     from hydra import compose, initialize_config_dir
 
     from trip_exp.experiment import single_modality
-    from trip_exp.tracking import config_hash
+    from trip_exp.provenance import config_hash
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         overlay = compose("config", ["fusion=late_overlay", "modality=hha", "profile=smoke"])

@@ -257,7 +257,8 @@ def test_tracking_server_receives_a_run(tmp_path, cache):
 
 def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
     """The repeat check reads the sqlite store directly; it must agree with MLflow's search."""
-    from trip_exp.tracking import Tracker, _finished_in_sqlite, experiment_exists
+    from trip_exp.sqlite_reader import experiment_exists, finished_approach
+    from trip_exp.tracking import Tracker
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     tracker = Tracker(uri, "exp")
@@ -269,13 +270,13 @@ def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
         pass
     with pytest.raises(RuntimeError), tracker.run("broken", {"resume_key": "h3"}):
         raise RuntimeError("boom")
-    assert _finished_in_sqlite(uri, "exp", "h1") == (newest, "new")
+    assert finished_approach(uri, "exp", "h1") == (newest, "new")
     assert tracker.finished_run("h1").info.run_id == newest
-    assert _finished_in_sqlite(uri, "exp", "h2") is None  # fold runs are not approaches
-    assert _finished_in_sqlite(uri, "exp", "h3") is None  # FAILED is not finished
+    assert finished_approach(uri, "exp", "h2") is None  # fold runs are not approaches
+    assert finished_approach(uri, "exp", "h3") is None  # FAILED is not finished
     assert experiment_exists(uri, "exp") and not experiment_exists(uri, "other")
     with pytest.raises(LookupError):
-        _finished_in_sqlite("http://127.0.0.1:1", "exp", "h1")
+        finished_approach("http://127.0.0.1:1", "exp", "h1")
 
 
 @pytest.mark.slow
@@ -360,7 +361,8 @@ def test_credentials_in_a_tracking_uri_are_never_logged(tmp_path):
     from hydra import compose, initialize_config_dir
 
     from trip_exp.config import CONF_DIR
-    from trip_exp.tracking import Tracker, flat_params, redact
+    from trip_exp.provenance import flat_params, redact
+    from trip_exp.tracking import Tracker
 
     secret = "tracking.uri=http://alice:s3cr3t-token@mlflow.example.org:5000"
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

@@ -25,6 +25,10 @@ NOT_RESULTS = {
     "trip_exp/locking.py",
     "trip_exp/config.py",
     "trip_exp/tracking.py",
+    "trip_exp/store.py",
+    "trip_exp/provenance.py",
+    "trip_exp/sqlite_reader.py",
+    "trip_exp/liveness.py",
     "trip_exp/plots.py",
 }
 
@@ -133,7 +137,7 @@ def test_every_dependency_exists():
 
 
 def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
-    from trip_exp.tracking import git_state
+    from trip_exp.provenance import git_state
 
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
     subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
@@ -233,13 +237,17 @@ def test_the_readme_shows_the_committed_results():
 
 def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
     """A change that makes `dvc repro` rerun a stage also makes its jobs rerun, not resume."""
-    from trip_exp.tracking import RESULT_CODE
+    from trip_exp.provenance import RESULT_CODE
 
     code = {d for d in stage_deps("table1") if d.startswith("trip_exp/")} - {
         "trip_exp/__main__.py",  # the job's plumbing: status files, messages
         "trip_exp/callbacks.py",  # the receipt (a stage output), not a run's numbers
         "trip_exp/config.py",
         "trip_exp/schema.py",  # types and choices; the values are in the config hash
-        "trip_exp/tracking.py",
+        "trip_exp/tracking.py",  # how runs are logged; the next four: where, and their tags
+        "trip_exp/store.py",
+        "trip_exp/provenance.py",
+        "trip_exp/sqlite_reader.py",
+        "trip_exp/liveness.py",
     }
     assert set(RESULT_CODE) == code

@@ -112,7 +112,8 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     assert 0 <= record["val_miou"] <= 1 and record["spec"]["normalise"] == "unit"
     state = torch.load(out, weights_only=True)
     assert state["score_fr.weight"].shape[0] == len(pretrain.CLASSES)
-    from trip_exp.tracking import client_for, file_digest
+    from trip_exp.provenance import file_digest
+    from trip_exp.store import client_for
 
     client = client_for(private_mlflow_store)
     exp = client.get_experiment_by_name("trip_exp-pretrain-smoke")

@@ -28,7 +28,8 @@ USER_ERRORS = (ConfigError, DataError, ValueError)
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
-    from .tracking import experiment_name, redact
+    from .provenance import redact
+    from .store import experiment_name
 
     if outcome.status == "SKIPPED":
         return
@@ -67,14 +68,8 @@ def main(cfg: DictConfig) -> None:
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     from .config import check_approach, check_values
-    from .tracking import (
-        TrackingError,
-        already_finished,
-        bound_tracking,
-        check_store,
-        tracking_failure,
-        tracking_uri,
-    )
+    from .store import TrackingError, bound_tracking, check_store, tracking_failure, tracking_uri
+    from .tracking import already_finished
 
     overrides = status["overrides"]
     multirun = hc.mode == RunMode.MULTIRUN

@@ -22,7 +22,8 @@ _PROGRESS: list[SweepProgress] = []
 
 class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
-        from .tracking import ensure_experiment, experiment_exists, experiment_name, tracking_uri
+        from .sqlite_reader import experiment_exists
+        from .store import ensure_experiment, experiment_name, tracking_uri
 
         uri, name = tracking_uri(config), experiment_name(config)
         mark_sweep_process(uri, name)
@@ -73,7 +74,7 @@ class StoreCallback(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         from .pretrain import experiment_name
-        from .tracking import ensure_experiment, tracking_uri
+        from .store import ensure_experiment, tracking_uri
 
         mark_sweep_process(tracking_uri(config), experiment_name(config))
         stop_on_signals()

@@ -337,7 +337,7 @@ def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str,
     """Fold name -> fold run ids of the two single-modality approaches, and their mean
     validation loss; runs an approach first when it has no finished run on this data and
     code (`resume_key`)."""
-    from .tracking import resume_key
+    from .provenance import resume_key
 
     found, val_losses = {}, []
     for role, modality in (("rgb", "rgb"), ("second", cfg.modality.name)):
@@ -362,7 +362,7 @@ def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str,
 
 def weight_tags(weights: dict) -> dict[str, str]:
     """Which checkpoint each stream source started from, and its content digest."""
-    from .tracking import file_digest
+    from .provenance import file_digest
 
     tags = {}
     for source, path in weights.items():
@@ -386,16 +386,9 @@ def show_plan(cfg: DictConfig, root, folds) -> None:
 def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome:
     """One approach over its folds, logged as an approach run with one child per fold."""
     from .metrics import average
-    from .tracking import (
-        Tracker,
-        config_hash,
-        experiment_name,
-        git_state,
-        input_roots,
-        provenance_tags,
-        resume_key,
-        tracking_uri,
-    )
+    from .provenance import config_hash, git_state, input_roots, provenance_tags, resume_key
+    from .store import experiment_name, tracking_uri
+    from .tracking import Tracker
 
     check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
     tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))

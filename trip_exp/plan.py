@@ -102,15 +102,16 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
 
 def finished(cfg: DictConfig) -> str | None:
     """The run id of the FINISHED approach run with this resume key; never creates a store."""
-    from . import tracking
+    from .store import tracking_failure, tracking_uri
+    from .tracking import already_finished
 
     if not cfg.resume:
         return None
-    uri = tracking.tracking_uri(cfg)
+    uri = tracking_uri(cfg)
     try:
-        found = tracking.already_finished(cfg, create=False)
+        found = already_finished(cfg, create=False)
     except Exception as err:  # a server that does not answer: say so, plan as if new
-        if (failure := tracking.tracking_failure(err, uri)) is None:
+        if (failure := tracking_failure(err, uri)) is None:
             raise
         print(f"warning: {failure}; planning every job as new", file=sys.stderr)
         return None
@@ -137,12 +138,14 @@ def training_seconds(cfg: DictConfig, folds: int) -> float | None:
 def seconds_per_iteration(cfg: DictConfig) -> float | None:
     """Measured on this host for this approach and profile (the store's finished fold runs),
     else the committed measurement (`MEASURED`), else None."""
-    from .tracking import _read_store, tracking_uri  # read-only; never creates a store
+    # read-only; never creates a store
+    from .sqlite_reader import read_store
+    from .store import tracking_uri
 
     approach = "tripnet" if cfg.model.name == "tripnet" else cfg.fusion.name
     args = (cfg.profile.name, platform.node(), cfg.model.name, cfg.fusion.name, cfg.modality.name)
     try:
-        rows = _read_store(tracking_uri(cfg), SECONDS_SQL, args)
+        rows = read_store(tracking_uri(cfg), SECONDS_SQL, args)
     except LookupError:  # no local store yet (or a server: its runs may be other machines')
         rows = []
     if rows and rows[0][0]:

@@ -252,15 +252,9 @@ def pretrain(
 
 def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     from .models import FCN32s
-    from .tracking import (
-        Tracker,
-        file_digest,
-        flat_params,
-        git_state,
-        library_versions,
-        temp_dir,
-        tracking_uri,
-    )
+    from .provenance import file_digest, flat_params, git_state, library_versions
+    from .store import tracking_uri
+    from .tracking import Tracker, temp_dir
     from .train import train
 
     check(cfg, modality)

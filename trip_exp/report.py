@@ -147,7 +147,7 @@ def select(rows: list[Row], runs) -> None:
 
 
 def load_runs(uri: str, experiment: str):
-    from .tracking import client_for
+    from .store import client_for
 
     client = client_for(uri)
     try:
@@ -678,7 +678,7 @@ def main(argv: list[str] | None = None) -> int:
         help="only the runs named in these DVC receipts (results/runs)",
     )
     args = parser.parse_args(argv)
-    from .tracking import default_uri
+    from .store import default_uri
 
     uri = args.tracking_uri or default_uri()
     try:

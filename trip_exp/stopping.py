@@ -92,7 +92,7 @@ def _on_signal(signum, frame) -> None:
     else:
         stop_workers(signal.Signals(signum).name)
         if _tracked is not None:  # a worker killed before it could end its runs
-            from .tracking import close_dead_runs
+            from .liveness import close_dead_runs
 
             close_dead_runs(*_tracked)
     raise Killed(signum)
