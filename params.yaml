@@ -4,10 +4,10 @@ profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (lapto
 seed: 0               # initialisation and frame order of the nets, and the validation split
 data_seed: 0          # the synthetic twin (data stage)
 # Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job
-# per approach), or `paper`: the paper's grid (FACTS §5; the report keeps, per approach, the
+# per approach), or `paper`: the paper's grid (docs/facts.md §5; the report keeps, per approach, the
 # point with the lowest mean validation loss).
 grid: default
-# Where every stream starts (FACTS §4): the twin-pretrained nets of the pretrain stage, the
+# Where every stream starts (docs/facts.md §4): the twin-pretrained nets of the pretrain stage, the
 # stand-in for NYUDv2's (depth streams from `d` as the cpu profile's model.depth_from says).
 # For profile=paper point rgb and hha at your NYUDv2 FCN-32s files.
 weights: {rgb: data/pretrained/rgb.pt, hha: data/pretrained/hha.pt, d: data/pretrained/d.pt}

@@ -3,7 +3,7 @@ frame) and 540 x 960 (the trip data set's size: the NYU frame resized).
 
 Target (issue 3): at 540 x 960 at most 1/20 of the public Python port of Gupta's toolbox on
 the same machine. That port cannot be fetched here (no network but package registries), so its
-time is the figure quoted for this machine in FACTS §6, about 5 s per 540 x 960 frame.
+time is the figure quoted for this machine in docs/facts.md §6, about 5 s per 540 x 960 frame.
 
     python benchmarks/hha.py [--repeat 10]
 """
@@ -20,7 +20,7 @@ import numpy as np
 from trip_exp.data import hha
 
 FIXTURE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "nyu_hha"
-PORT_SECONDS_540x960 = 5.0  # FACTS §6: the public Python port on this machine kind
+PORT_SECONDS_540x960 = 5.0  # docs/facts.md §6: the public Python port on this machine kind
 NYU_K = np.array(
     [
         [518.85790117450188, 0, 324.58244941119034],

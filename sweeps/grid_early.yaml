@@ -1,5 +1,5 @@
 # @package _global_
-# Early fusion's grid (FACTS §5): 2 rates x first-layer multiplier {4, 10}, final fixed at 5.
+# Early fusion's grid (docs/facts.md §5): 2 rates x first-layer multiplier {4, 10}, final fixed at 5.
 #   python -m trip_exp +sweep=grid_early modality=d|hha
 #   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:

@@ -1,5 +1,5 @@
 # @package _global_
-# Late proportional fusion's grid (FACTS §5): 2 rates x 2 final-layer multipliers.
+# Late proportional fusion's grid (docs/facts.md §5): 2 rates x 2 final-layer multipliers.
 #   python -m trip_exp +sweep=grid_late_prop modality=d|hha
 #   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:

@@ -1,5 +1,5 @@
 # @package _global_
-# Mid fusion's grid (FACTS §5): 2 rates x final {5, 10} x shared-layer multiplier {2, 5}
+# Mid fusion's grid (docs/facts.md §5): 2 rates x final {5, 10} x shared-layer multiplier {2, 5}
 # x shared-layer dropout {0.5, 0.75}: 16 jobs.
 #   python -m trip_exp +sweep=grid_mid modality=d|hha
 #   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).

@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's grid for a single-modality net (FACTS §5): 2 rates x 2 final-layer multipliers.
+# The paper's grid for a single-modality net (docs/facts.md §5): 2 rates x 2 final-layer multipliers.
 #   python -m trip_exp +sweep=grid_none modality=rgb|d|hha
 #   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
 hydra:

@@ -29,7 +29,7 @@ def test_by_floor_matches_the_authors_split_sizes():
         "7thFloorApartments",
     ]
     assert [len(f.test) for f in folds] == [30, 32, 40, 16]
-    assert [len(f.train) for f in folds] == [79, 77, 70, 92]  # FACTS §2
+    assert [len(f.train) for f in folds] == [79, 77, 70, 92]  # docs/facts.md §2
     assert [len(f.val) for f in folds] == [9, 9, 8, 10]
 
 

@@ -1,4 +1,4 @@
-"""The paper's five metrics (FACTS §3) over a fixed threshold grid, streamed frame by frame.
+"""The paper's five metrics (docs/facts.md §3) over a fixed threshold grid, streamed frame by frame.
 
 Each frame adds to three histograms over the grid's bins: trip pixels, other pixels, and
 objects (by the highest probability inside each object's mask). A pixel is predicted trip

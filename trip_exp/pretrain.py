@@ -1,13 +1,14 @@
 """Pretraining: the CPU stand-in for the NYUDv2 FCN-32s nets every stream of the paper starts from.
 
 The paper fine-tuned nets trained on NYUDv2's 40-class indoor segmentation: colour streams from
-the colour net, depth and HHA streams from the HHA net (FACTS §4). Those weights only fit the
-paper profile's full-width VGG16, so for the cpu and smoke profiles this trains the profile's
-own FCN-32s on a multi-class indoor segmentation task rendered by the twin's renderer, on rooms
-Table I never sees (their own seeds, random looks and layouts), with room surfaces and object
-kinds as classes. The lowest-validation-loss snapshot is written as a state dict with Caffe
-layer names, which `model.weights.*` reads like a converted `.caffemodel`, with a JSON record
-beside it. Every pretraining is an MLflow run (experiment `trip_exp-pretrain-<profile>`).
+the colour net, depth and HHA streams from the HHA net (docs/facts.md §4). Those weights only
+fit the paper profile's full-width VGG16, so for the cpu and smoke profiles this trains the
+profile's own FCN-32s on a multi-class indoor segmentation task rendered by the twin's
+renderer, on rooms Table I never sees (their own seeds, random looks and layouts), with room
+surfaces and object kinds as classes. The lowest-validation-loss snapshot is written as a state
+dict with Caffe layer names, which `model.weights.*` reads like a converted `.caffemodel`, with
+a JSON record beside it. Every pretraining is an MLflow run (experiment
+`trip_exp-pretrain-<profile>`).
 
     python -m trip_exp.pretrain modality=rgb|hha [profile=cpu] [out=PATH]
 

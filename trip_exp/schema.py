@@ -39,7 +39,7 @@ class DepthFrom(StrEnum):
     d = "d"
 
 
-class FirstLayer(StrEnum):  # early fusion's conv1_1 initialisation (FACTS §4)
+class FirstLayer(StrEnum):  # early fusion's conv1_1 initialisation (docs/facts.md §4)
     paper = "paper"
     code = "code"
     caffe_mean = "caffe_mean"
@@ -84,7 +84,6 @@ class Grid(StrEnum):
 @dataclass
 class FusionBase:
     name: Fusion = MISSING
-    streams: int = MISSING
 
 
 @dataclass
@@ -156,17 +155,8 @@ class SyntheticData(DataBase):
 
 
 @dataclass
-class Camera:
-    fx: float = MISSING
-    fy: float = MISSING
-    cx: float = MISSING
-    cy: float = MISSING
-
-
-@dataclass
 class TripDataset(DataBase):
-    camera: Camera = field(default_factory=Camera)
-    floor_limit_m: float = 1.9
+    """The real set: no keys beyond the common ones (its HHA is made beforehand)."""
 
 
 @dataclass

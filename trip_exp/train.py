@@ -1,4 +1,4 @@
-"""Training one net as the paper did (FACTS §2, §5): Caffe-style SGD parameter groups, batch
+"""Training one net as the paper did (docs/facts.md §2, §5): Caffe-style SGD parameter groups, batch
 size 1, validation every N iterations, the lowest-validation-loss snapshot kept for testing.
 
 Caffe's SGD update v = mu v + lr (g + wd w), w -= v equals torch's SGD with a fixed rate, so

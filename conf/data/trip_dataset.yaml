@@ -10,7 +10,4 @@ depth8_unit_m: null     # 8-bit depth PNGs are refused unless this gives their u
 hha_folder: HHA_2       # HHA with the paper's floor limit
 hha_root: null          # null: HHA folders inside each sequence; else <hha_root>/<sequence>/
 on_bad_frame: error     # or skip: leave bad frames out, listed in one warning
-# For `python -m trip_exp.data hha`: the Kinect 2 colour camera is not published; these are
-# Kinect-2-like intrinsics at 540 x 960 (0-based pixel centres).
-camera: {fx: 530.0, fy: 530.0, cx: 479.75, cy: 269.75}
-floor_limit_m: 1.9      # HHA_2: the floor at most this far below the camera (the paper)
+# HHA is made beforehand by `python -m trip_exp.data hha` (its --camera and --floor-limit).

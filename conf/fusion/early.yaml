@@ -3,6 +3,5 @@ defaults:
   - /schema_fusion_early@_here_
   - _self_
 name: early
-streams: 2
-# First-layer initialisation from the NYUDv2 nets (FACTS §4): paper | code | caffe_mean.
+# First-layer initialisation from the NYUDv2 nets (docs/facts.md §4): paper | code | caffe_mean.
 init: paper

@@ -4,6 +4,5 @@ defaults:
   - /schema_fusion_late_overlay@_here_
   - _self_
 name: late_overlay
-streams: 2
 # probabilities: mean of the two softmax outputs; scores: sum of the class scores.
 combine: probabilities

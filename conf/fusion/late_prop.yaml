@@ -3,4 +3,3 @@ defaults:
   - /schema_fusion_late_prop@_here_
   - _self_
 name: late_prop
-streams: 2

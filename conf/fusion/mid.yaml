@@ -3,7 +3,6 @@ defaults:
   - /schema_fusion_mid@_here_
   - _self_
 name: mid
-streams: 2
 # Where the streams join: pool5 (the paper's text) or fc6 (the authors' code).
 at: pool5
 shared_dropout: 0.5  # dropout of the shared (new) layers

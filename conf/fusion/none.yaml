@@ -3,4 +3,3 @@ defaults:
   - /schema_fusion_none@_here_
   - _self_
 name: none
-streams: 1

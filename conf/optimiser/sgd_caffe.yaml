@@ -1,4 +1,4 @@
-# Caffe's SGD as the paper ran it (FACTS §5): fixed rate, momentum 0.99, weight decay 5e-4,
+# Caffe's SGD as the paper ran it (docs/facts.md §5): fixed rate, momentum 0.99, weight decay 5e-4,
 # biases at twice the rate and without decay, per-layer rate multipliers, summed loss.
 defaults:
   - /schema_optimiser_sgd_caffe@_here_
@@ -6,7 +6,7 @@ defaults:
 name: sgd_caffe
 lr_choice: high            # the paper's grid: high | low
 lrs: {high: 1.0e-10, low: 1.0e-12}
-lr: ${.lrs.${.lr_choice}}  # or set optimiser.lr directly (the authors' final runs: FACTS §5)
+lr: ${.lrs.${.lr_choice}}  # or set optimiser.lr directly (the authors' final runs: docs/facts.md §5)
 momentum: 0.99
 weight_decay: 5.0e-4
 bias_lr_mult: 2

@@ -2,7 +2,7 @@
 resized to the profile's input size, held in memory for a whole approach.
 
 Two normalisations (`profile.normalise`):
-- ``caffe``: the Caffe NYUDv2 FCN nets' preprocessing (FACTS §4), for the paper profile and
+- ``caffe``: the Caffe NYUDv2 FCN nets' preprocessing (docs/facts.md §4), for the paper profile and
   its NYUDv2 weights. colour: BGR, 0..255 minus the NYUDv2 colour mean; hha: the PNG's
   channels reversed (angle, height, disparity, as Caffe's loader reads them) minus the HHA
   mean; d: log(depth in mm) minus 7.844. The three modalities then differ in scale by ~100x.

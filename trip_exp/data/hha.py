@@ -1,4 +1,5 @@
-"""HHA encoding of depth (Gupta et al. 2014), as their MATLAB toolbox computes it (FACTS §6).
+"""HHA encoding of depth (Gupta et al. 2014), as their MATLAB toolbox computes it
+(docs/facts.md §6).
 
 Three channels: horizontal disparity, height above the floor, and the angle between each
 pixel's surface normal and the inferred gravity direction. The work is vectorised: the

@@ -1,4 +1,5 @@
-"""Reader for the Trip data set's on-disk layout (FACTS §1), shared by the real set and the twin.
+"""Reader for the Trip data set's on-disk layout (docs/facts.md §1), shared by the real set
+and the twin.
 
 A data set root holds one folder per floor sequence; each sequence holds
 ``colour/colourimg_<idx>_<stamp>.png``, ``depth/depthimg_<idx>_<stamp>.png``,

@@ -1,4 +1,4 @@
-"""The paper's four ways of fusing colour with depth or HHA (Section III-B, FACTS §4).
+"""The paper's four ways of fusing colour with depth or HHA (Section III-B, docs/facts.md §4).
 
 Every net takes the streams as positional tensors, colour first, and returns N x 2 x H x W
 class scores. Streams are attributes named after their modality (`rgb`, `d`, `hha`), each a

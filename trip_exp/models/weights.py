@@ -1,4 +1,4 @@
-"""Start the streams from local NYUDv2 FCN-32s checkpoints (FACTS §4), or from msra noise.
+"""Start the streams from local NYUDv2 FCN-32s checkpoints (docs/facts.md §4), or from msra noise.
 
 A checkpoint is a PyTorch state dict with Caffe layer names (`conv1_1.weight`, `fc6.bias`)
 or a Caffe `.caffemodel`, whose protobuf wire format is decoded here (no Caffe needed).
