@@ -83,9 +83,33 @@ def make_dataset(root: Path, frames=(3, 2, 2), hha=False) -> dict[str, list[dict
     return written
 
 
+_OUTPUTS: list = []  # the session's folder for Hydra's output folders (private_hydra_outputs)
+
+
+def hermetic(args) -> list[str]:
+    """`args` with Hydra's output folders under the session's temporary folder, unless they
+    name their own: a test's job never writes `outputs/` or `multirun/` in the project."""
+    args = list(args)
+    base = _OUTPUTS[0] / f"job{next(_COUNT)}" if _OUTPUTS else None
+    if base is not None and "--help" not in args and "-h" not in args:
+        for key in ("hydra.run.dir", "hydra.sweep.dir"):
+            if not any(a.startswith(f"{key}=") for a in args):
+                args.append(f"{key}={base}/{key.split('.')[1]}")
+    return args
+
+
+def _counter():
+    import itertools
+
+    return itertools.count()
+
+
+_COUNT = _counter()
+
+
 def run_app(*args, env=None, cwd=None, **kw):
     """`python -m trip_exp ARGS` from the project root (unless `cwd`), with extra environment
-    variables."""
+    variables and Hydra's output folders in a temporary folder (`hermetic`)."""
     import os
     import subprocess
     import sys
@@ -93,7 +117,7 @@ def run_app(*args, env=None, cwd=None, **kw):
     from trip_exp.config import PROJECT_ROOT
 
     return subprocess.run(
-        [sys.executable, "-m", "trip_exp", *args],
+        [sys.executable, "-m", "trip_exp", *hermetic(args)],
         capture_output=True,
         text=True,
         cwd=cwd or PROJECT_ROOT,
@@ -112,7 +136,7 @@ def start_app(*args, env=None, cwd=None, **kw):
     from trip_exp.config import PROJECT_ROOT
 
     return subprocess.Popen(
-        [sys.executable, "-m", "trip_exp", *args],
+        [sys.executable, "-m", "trip_exp", *hermetic(args)],
         cwd=cwd or PROJECT_ROOT,
         env={**os.environ, **(env or {})},
         stdout=kw.pop("stdout_file", subprocess.PIPE),
@@ -164,6 +188,14 @@ def start_mlflow(command: str, *args: str):
             time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGKILL)
     pytest.fail(f"mlflow {command} did not start")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def private_hydra_outputs(tmp_path_factory):
+    """Where `run_app` and `start_app` put Hydra's output folders."""
+    _OUTPUTS.append(tmp_path_factory.mktemp("hydra-outputs"))
+    yield
+    _OUTPUTS.clear()
 
 
 @pytest.fixture(autouse=True, scope="session")

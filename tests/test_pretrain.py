@@ -101,7 +101,8 @@ def test_rooms_are_not_the_table_i_floors():
 def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private_mlflow_store):
     out = tmp_path / "hha.pt"
     proc = subprocess.run(
-        [sys.executable, "-m", "trip_exp.pretrain", "modality=hha", "profile=smoke", f"out={out}"],
+        [sys.executable, "-m", "trip_exp.pretrain", "modality=hha", "profile=smoke", f"out={out}"]
+        + [f"hydra.run.dir={tmp_path}/run"],
         capture_output=True,
         text=True,
         cwd=PROJECT_ROOT,
@@ -128,6 +129,7 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
             "trip_exp.pretrain",
             "profile=smoke",
             "profile.pretrain.iterations=0",
+            f"hydra.run.dir={tmp_path}/bad",
         ],
         capture_output=True,
         text=True,

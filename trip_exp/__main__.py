@@ -19,12 +19,11 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from .callbacks import STATUS_FILE, SWEEP_JOBS
-from .config import ConfigError, check_command_line, check_overrides, run_app
-from .data import DataError, configured_root
+from .config import check_command_line, check_overrides, run_app
+from .data import configured_root
+from .errors import USER_EXIT, UserError
 from .metrics import METRICS
 from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
-
-USER_ERRORS = (ConfigError, DataError, ValueError)
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
@@ -68,7 +67,7 @@ def main(cfg: DictConfig) -> None:
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     from .config import check_approach, check_values
-    from .store import TrackingError, bound_tracking, check_store, tracking_failure, tracking_uri
+    from .store import bound_tracking, check_store, tracking_failure, tracking_uri
     from .tracking import already_finished
 
     overrides = status["overrides"]
@@ -79,11 +78,11 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         configured_root(cfg.data)  # cheap data checks before MLflow or torch
         check_store(tracking_uri(cfg))
         bound_tracking(cfg)
-    except (ConfigError, DataError, TrackingError) as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         out.write_text(json.dumps(status | {"status": "FAILED", "error": str(err)}))
         if not multirun:
-            sys.exit(2)
+            sys.exit(USER_EXIT)
         return
     if cfg.dry_run:
         o = cfg.optimiser
@@ -106,7 +105,7 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         print(f"error: {failure}", file=sys.stderr)
         out.write_text(json.dumps(status | {"status": "FAILED", "error": str(failure)}))
         if not multirun:
-            sys.exit(2)
+            sys.exit(USER_EXIT)
         return
     if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
         run_id, run_name = done
@@ -115,23 +114,21 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         return
 
     from .experiment import run
-    from .models import WeightsError
-    from .train import TrainingError
 
     code = 0
     try:
         outcome = run(cfg, overrides)
         status |= {"status": outcome.status, "run_id": outcome.run_id}
         show_result(cfg, outcome, tracking_uri(cfg))
-    except (*USER_ERRORS, WeightsError, TrainingError) as err:
+    except UserError as err:
         status |= {"status": "FAILED", "error": str(err)}
         print(f"error: {err}", file=sys.stderr)
-        code = 2
+        code = USER_EXIT
     except Exception as err:
         if (failure := tracking_failure(err, tracking_uri(cfg))) is not None:
             status |= {"status": "FAILED", "error": str(failure)}
             print(f"error: {failure}", file=sys.stderr)
-            code = 2
+            code = USER_EXIT
         else:  # a bug: its traceback in the run's error.txt, or here when that failed
             status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
             if getattr(err, "error_txt", False):
@@ -166,9 +163,9 @@ if __name__ == "__main__":
             show(jobs)
             sys.exit(0)
         os.environ[SWEEP_JOBS] = str(len(jobs))
-    except (ConfigError, DataError) as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(USER_EXIT)
     try:
         run_app(main)
     except Killed as err:  # in the sweep process: its workers are stopped, their runs KILLED

@@ -10,13 +10,14 @@ import sys
 from pathlib import Path
 
 from . import schema  # noqa: F401  registers the typed config groups with Hydra
+from .errors import UserError
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = PROJECT_ROOT / "conf"
 CHECKED_GROUPS = ("fusion", "modality", "model", "data", "folds", "profile")
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A bad override or combination; the message names the key and what exists."""
 
 

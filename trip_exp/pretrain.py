@@ -28,11 +28,12 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from .config import PROJECT_ROOT, ConfigError, check_command_line, run_app
+from .config import PROJECT_ROOT, check_command_line, run_app
 from .data import synthetic as twin
 from .data.dataset import Sample, network_input
 from .data.hha import encode_variants, fill_depth
 from .data.layout import depth_from_units
+from .errors import USER_EXIT, UserError
 from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
 
 PRETRAIN_VERSION = 1  # bump when the rooms, the classes or the training change
@@ -56,7 +57,7 @@ _ROOM_SURFACE = {0: 0, 1: 2, 2: 1}  # scene material index (floor, ceiling, wall
 _ROOM_STREAM = 7  # seeds [seed, 7, room, ...] are not used by the twin's four floors
 
 
-class PretrainError(ValueError):
+class PretrainError(UserError, ValueError):
     """A pretraining setting that cannot work; names the key."""
 
 
@@ -404,17 +405,17 @@ def _main() -> None:
                 print(f"pretrained {modality} net up to date: {out}")
                 return
             pretrain(cfg, modality, out)
-        except PretrainError as err:
+        except UserError as err:
             print(f"error: {err}", file=sys.stderr)
-            sys.exit(2)
+            sys.exit(USER_EXIT)
         except Killed as err:  # its run ended KILLED, no weights written
             exit_killed(err)
 
     try:
         check_command_line(sys.argv[1:], "pretrain")
-    except ConfigError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(USER_EXIT)
     try:
         run_app(main)
     except Killed as err:  # in the sweep process: its workers are stopped

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import PROJECT_ROOT
+from .errors import UserError
 
 PAPER_TABLES = Path(__file__).with_name("paper_tables.csv")
 METRICS = ("precision", "recall", "f1", "trip_iou", "trip_obj_det")
@@ -44,7 +45,7 @@ MODALITY_NAMES = {
 }
 
 
-class ReportError(RuntimeError):
+class ReportError(UserError, RuntimeError):
     """The store or experiment cannot be read; names which."""
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from .config import PROJECT_ROOT
+from .errors import UserError
 from .locking import file_lock
 from .provenance import redact
 
@@ -29,7 +30,7 @@ def tracking_uri(cfg: DictConfig) -> str:
     return cfg.tracking.get("uri") or default_uri()
 
 
-class TrackingError(RuntimeError):
+class TrackingError(UserError, RuntimeError):
     """The MLflow store cannot be reached or written; the message names it."""
 
 

@@ -22,13 +22,14 @@ from omegaconf import DictConfig
 from torch import nn
 
 from .data.dataset import Sample
+from .errors import UserError
 from .models import EarlyFusion, MidFusion, TripNet
 from .progress import bar as progress_bar
 
 ROLES = ("base", "final", "first", "shared")
 
 
-class TrainingError(RuntimeError):
+class TrainingError(UserError, RuntimeError):
     """Training cannot go on (a NaN or infinite loss); says which iteration and loss."""
 
 

@@ -17,8 +17,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from ..config import CONF_DIR, options
+from ..errors import USER_EXIT, UserError
 from ..progress import bar as progress_bar
-from .hha import HHAError, write_hha
+from .hha import write_hha
 from .layout import DataError, discover, iter_frames
 from .synthetic import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
 
@@ -211,9 +212,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         args.run(args)
-    except (DataError, HHAError) as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 1
+        return USER_EXIT
     return 0
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..errors import UserError
 from ..progress import bar as progress_bar
 from .layout import DataError, discover, read_depth
 
@@ -36,7 +37,7 @@ FALLBACK_FLOOR_CM = 130.0  # and then the floor is taken this far below
 ANGLE_OFFSET = 128 - 90  # angle channel = degrees + 38
 
 
-class HHAError(ValueError):
+class HHAError(UserError, ValueError):
     """Bad input to the encoder; the message says which argument and why."""
 
 
@@ -283,7 +284,7 @@ def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1, out=
     out = None if out is None else Path(out)
     tasks = [
         (depth, outs, K, depth_unit_m)
-        for depth, outs in stale_frames(Path(root), floor_limit_m, depth_unit_m, K, out)
+        for depth, outs in outputs_to_encode(Path(root), floor_limit_m, depth_unit_m, K, out)
     ]
     bar = dict(total=len(tasks), desc="HHA", unit="frame")
     if jobs > 1 and len(tasks) > 1:
@@ -298,9 +299,10 @@ def write_hha(root, K=None, floor_limit_m=None, depth_unit_m=0.001, jobs=1, out=
     return len(tasks)
 
 
-def stale_frames(root: Path, floor_limit_m, depth_unit_m, K=None, out: Path | None = None):
-    """(depth file, [(HHA file, floor limit), ...]) for every frame whose HHA is missing or
-    older than its depth."""
+def outputs_to_encode(root: Path, floor_limit_m, depth_unit_m, K=None, out: Path | None = None):
+    """Prepare each sequence's HHA folders (`prepare_folders`: those made with other settings
+    are emptied), then list (depth file, [(HHA file, floor limit), ...]) for every frame whose
+    HHA is missing or older than its depth."""
     todo = []
     for seq in discover(root):
         seq_out = seq.path if out is None else out / seq.name

@@ -20,6 +20,8 @@ import cv2
 import numpy as np
 import scipy.io
 
+from ..errors import UserError
+
 COLOUR_DIR, DEPTH_DIR, LABEL_DIR = "colour", "depth", "labels"
 HHA_DIRS = ("HHA", "HHA_2")
 COLOUR_RE = re.compile(r"^colourimg_(?P<idx>[^_]+)_(?P<stamp>.+)\.png$")
@@ -28,7 +30,7 @@ LABEL_RE = re.compile(r"^colourimg_(?P<idx>[^_]+)_(?P<stamp>.+)_objects\.mat$")
 HHA_RE = re.compile(r"^HHAimg_(?P<idx>[^_]+)_.*\.png$")
 
 
-class DataError(ValueError):
+class DataError(UserError, ValueError):
     """A data set problem a user can fix; the message names the file or folder."""
 
 

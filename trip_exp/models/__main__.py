@@ -13,7 +13,8 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig
 
 from ..config import CONF_DIR, ConfigError, check_approach, check_overrides
-from . import LateOverlay, WeightsError, build_model, input_channels
+from ..errors import USER_EXIT, UserError
+from . import LateOverlay, build_model, input_channels
 
 USAGE = "usage: python -m trip_exp.models summary [hydra overrides] [--input H W]"
 
@@ -64,9 +65,9 @@ def main(argv: list[str] | None = None) -> int:
         if cfg.model.get("init") == "twin":  # the architecture needs no pretraining
             cfg.model.init = "msra"
         print(json.dumps(summary(cfg, size)))
-    except (ConfigError, WeightsError, HydraException, ValueError) as err:
+    except (UserError, HydraException) as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return USER_EXIT
     return 0
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..errors import UserError
 from .fusion import EarlyFusion
 from .vgg_fcn import CONV_LAYERS, FCN32s
 
@@ -31,7 +32,7 @@ EARLY_INIT = ("paper", "code", "caffe_mean")
 _said_msra: list[bool] = []
 
 
-class WeightsError(ValueError):
+class WeightsError(UserError, ValueError):
     """A missing, unreadable or mismatched checkpoint; names the config key and layers."""
 
 
