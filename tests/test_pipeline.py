@@ -29,6 +29,7 @@ NOT_RESULTS = {
     "trip_exp/provenance.py",
     "trip_exp/sqlite_reader.py",
     "trip_exp/liveness.py",
+    "trip_exp/errors.py",
     "trip_exp/plots.py",
 }
 
