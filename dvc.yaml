@@ -12,7 +12,7 @@ stages:
   data:
     cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs 2 --no-hha
     deps:
-      - trip_exp/data/synthetic.py
+      - trip_exp/data/twin
       - conf/profile/${profile}.yaml
     params:
       - profile
@@ -146,6 +146,7 @@ stages:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
     deps:
       - trip_exp/report.py
+      - trip_exp/tables.py
       - trip_exp/evidence.py
       - trip_exp/metrics.py
       - trip_exp/plots.py

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from trip_exp.data.layout import discover, read_labels
-from trip_exp.data.synthetic import TwinSpec, generate
+from trip_exp.data.twin import TwinSpec, generate
 from trip_exp.metrics import Scores
 
 HERE = Path(__file__).resolve().parent

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import queue
 import secrets
 import shutil
 import socket
@@ -25,7 +26,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import traceback
 from pathlib import Path
 
 from trip_exp.config import PROJECT_ROOT
@@ -77,26 +77,34 @@ def one_job(tracker, name: str, point: int) -> None:
 
 
 def client(uri, experiment, mine, barrier, results) -> None:
-    """One client process: its share of the grid, after every client is ready."""
+    """One client process: its share of the grid, after every client is ready. Whatever
+    happens, it reaches the barrier and reports, so the benchmark never waits on it."""
     import logging
 
-    from trip_exp.tracking import Tracker
-
     logging.getLogger("mlflow").setLevel(logging.CRITICAL)  # each failure once, in the table
-    tracker = Tracker(uri, experiment)
-    barrier.wait()
-    failures = []
-    for name, point in mine:
+    failures, tracker = [], None
+    try:
+        from trip_exp.tracking import Tracker
+
+        tracker = Tracker(uri, experiment)
+    except Exception as err:
+        failures += [
+            f"{name}#{point}: client did not start: {one_line(err)}" for name, point in mine
+        ]
+    barrier.wait(timeout=900)
+    for name, point in mine if tracker else ():
         try:
             one_job(tracker, name, point)
         except Exception as err:
-            cause = str(err).splitlines()[-1] if str(err).strip() else ""
-            if "database is locked" in str(err):
-                cause = "sqlite3.OperationalError: database is locked"
-            failures.append(f"{name}#{point}: {type(err).__name__}: {cause[:150]}")
-        except BaseException:
-            failures.append(traceback.format_exc()[-300:])
+            failures.append(f"{name}#{point}: {type(err).__name__}: {one_line(err)}")
     results.put(failures)
+
+
+def one_line(err: BaseException) -> str:
+    if "database is locked" in str(err):
+        return "sqlite3.OperationalError: database is locked"
+    lines = str(err).strip().splitlines()
+    return lines[-1][:150] if lines else type(err).__name__
 
 
 def load(uri: str, experiment: str, clients: int) -> tuple[float, list[str]]:
@@ -112,12 +120,20 @@ def load(uri: str, experiment: str, clients: int) -> tuple[float, list[str]]:
     ]
     for p in procs:
         p.start()
-    barrier.wait()
+    barrier.wait(timeout=900)
     started = time.perf_counter()
-    failures = [f for _ in procs for f in results.get()]
+    failures = []
+    for _ in procs:
+        try:
+            failures += results.get(timeout=1800)
+        except queue.Empty:  # a client process died (killed, out of memory)
+            failures.append("?#?: a client process died without reporting")
+            break
     seconds = time.perf_counter() - started
     for p in procs:
-        p.join()
+        p.join(timeout=30)
+        if p.is_alive():
+            p.kill()
     return seconds, failures
 
 

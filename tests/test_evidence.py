@@ -131,7 +131,7 @@ def test_approx_and_wins_claims(data):
 
 
 def test_claims_file_names_known_approaches():
-    from trip_exp.report import paper_rows
+    from trip_exp.tables import paper_rows
 
     keys = {r.key for r in paper_rows()}
     claims = evidence.load_claims()

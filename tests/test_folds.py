@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from trip_exp.data import DataError, FrameFiles, Sequence, make_folds
-from trip_exp.data.synthetic import DEFAULT_FRAMES, SEQUENCES
+from trip_exp.data.twin import DEFAULT_FRAMES, SEQUENCES
 
 
 def sequences(counts=DEFAULT_FRAMES):

@@ -15,7 +15,8 @@ import pytest
 from conftest import make_dataset
 
 from trip_exp.data import discover, hha, read_frame
-from trip_exp.data import synthetic as s
+from trip_exp.data import twin as s
+from trip_exp.data.hha import kinect2_matrix
 
 FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "nyu_hha"
 # NYU's colour camera as the toolbox uses it (1-based pixels), shifted to 0-based centres.
@@ -81,7 +82,7 @@ def plane_scene(pitch_deg=30, h=120, w=160, wall=True):
         lights=[],
         ambient=1,
     )
-    K = s.kinect2_matrix(h, w)
+    K = kinect2_matrix(h, w)
     cam = s.look((0, 1.8, 0), 0.0, np.radians(pitch_deg), 0.0, K, h, w)
     r = s.render(scene, cam)
     return r.depth.astype(np.float64), K, r
@@ -117,7 +118,7 @@ def test_floor_limit_caps_a_floor_found_too_low():
 
 def test_no_visible_floor_still_encodes_with_the_fallback():
     depth = np.full((60, 80), 1.5)  # a wall ahead: no floor, the lowest point 0.75 m down
-    K = s.kinect2_matrix(60, 80)
+    K = kinect2_matrix(60, 80)
     out = hha.encode(depth, K)
     assert out.shape == (60, 80, 3) and out.dtype == np.uint8
     height = hha.height_above_floor(hha.point_cloud(depth * 100, K), np.array([0, 1.0, 0]))
@@ -194,7 +195,7 @@ def test_twin_carries_hha_of_its_own_camera(tmp_path):
         f = read_frame(seq.frames[0], s.DEPTH_UNIT_M, hha_dirs=["HHA", "HHA_2"])
         raw = f.depth
         expected = hha.encode_variants(
-            hha.fill_depth(raw), s.kinect2_matrix(48, 80), raw, (None, 1.9)
+            hha.fill_depth(raw), kinect2_matrix(48, 80), raw, (None, 1.9)
         )
         assert (f.hha["HHA"] == expected[0]).all() and (f.hha["HHA_2"] == expected[1]).all()
 

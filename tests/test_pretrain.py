@@ -24,7 +24,7 @@ from trip_exp.data.dataset import (
     modality_image,
     network_input,
 )
-from trip_exp.data.synthetic import TwinSpec, generate
+from trip_exp.data.twin import TwinSpec, generate
 from trip_exp.models import EarlyFusion, FCN32s, LateProportional, MidFusion, build_model
 from trip_exp.models.weights import streams
 
@@ -92,7 +92,7 @@ def test_room_classes_follow_the_scene():
 def test_rooms_are_not_the_table_i_floors():
     """The pretraining rooms have seeds of their own: no frame equals a twin frame."""
     frames = pretrain.render_rooms(seed=0, rooms=1, frames=1, height=60, width=96)
-    from trip_exp.data.synthetic import render_frame
+    from trip_exp.data.twin import render_frame
 
     colour = render_frame(TwinSpec(seed=0, height=60, width=96), 0, 0)[0]
     assert not np.array_equal(colour, frames[0]["colour"])

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from trip_exp.data import discover, read_frame
-from trip_exp.data import synthetic as s
+from trip_exp.data import twin as s
+from trip_exp.data.hha import kinect2_matrix
 
 H, W = 270, 480
 
@@ -26,14 +27,14 @@ def empty_scene(*materials: s.Material) -> tuple[s.Scene, list[int]]:
         objects=[],
         lights=[s.Light(np.array([0, 2.7, 3.0]), np.array([1.0, 1, 1]), 9.0)],
         ambient=0.2,
-        noise_tiles=s._noise_tiles(np.random.default_rng(0)),
+        noise_tiles=s.sensor._noise_tiles(np.random.default_rng(0)),
     )
     return scene, [scene.add_material(m) for m in materials]
 
 
 def camera(height=H, width=W, pitch=30):
     return s.look(
-        (0, 1.8, 0), 0.0, np.radians(pitch), 0.0, s.kinect2_matrix(height, width), height, width
+        (0, 1.8, 0), 0.0, np.radians(pitch), 0.0, kinect2_matrix(height, width), height, width
     )
 
 
@@ -212,7 +213,7 @@ def test_an_interrupted_render_leaves_no_half_twin(tmp_path, monkeypatch):
         done.append(task)
         return real(task)
 
-    real = s._frame_task
+    real = s.writer._frame_task
     monkeypatch.setattr(s, "_frame_task", interrupted)
     with pytest.raises(KeyboardInterrupt):
         s.generate(s.TwinSpec(0, 40, 64, (2, 2, 2, 2)), tmp_path / "twin", progress=False)

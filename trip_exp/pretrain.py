@@ -29,9 +29,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from .config import PROJECT_ROOT, check_command_line, run_app
-from .data import synthetic as twin
+from .data import twin
 from .data.dataset import Sample, network_input
-from .data.hha import encode_variants, fill_depth
+from .data.hha import encode_variants, fill_depth, kinect2_matrix
 from .data.layout import depth_from_units
 from .errors import USER_EXIT, UserError
 from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
@@ -81,7 +81,7 @@ def random_style(rng: np.random.Generator) -> twin.FloorStyle:
         size=(float(rng.uniform(14, 24)), float(rng.uniform(12, 20))),
         pillar_spacing=float(rng.uniform(5.0, 8.0)),
         clutter=float(rng.uniform(0.15, 0.3)),
-        weights={k: w * float(rng.uniform(0.5, 2.0)) for k, w in twin._BASE_WEIGHTS.items()},
+        weights={k: w * float(rng.uniform(0.5, 2.0)) for k, w in twin.floors._BASE_WEIGHTS.items()},
         floor_lines=bool(rng.random() < 0.4),
         wall_texture=int(rng.choice([twin.CONCRETE, twin.PLASTER])),
     )
@@ -105,7 +105,7 @@ def render_rooms(
     """Frames of `rooms` random rooms: dicts with colour, depth (m), hha (as HHA_2), classes."""
     from .progress import bar
 
-    K = twin.kinect2_matrix(height, width)
+    K = kinect2_matrix(height, width)
     out = []
     for room in bar(range(first, first + rooms), desc="rendering rooms", unit="room", show=show):
         rng = np.random.default_rng([seed, _ROOM_STREAM, room])

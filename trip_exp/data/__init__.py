@@ -52,7 +52,7 @@ def data_root(data: DictConfig) -> Path:
     root = configured_root(data)
     if root is not None:
         return root
-    from .synthetic import cached_twin
+    from .twin import cached_twin
 
     return cached_twin(*_twin_spec(data))
 
@@ -62,14 +62,14 @@ def existing_root(data: DictConfig) -> Path | None:
     root = configured_root(data)
     if root is not None:
         return root
-    from .synthetic import twin_folder
+    from .twin import twin_folder
 
     folder = twin_folder(*_twin_spec(data))
     return folder if (folder / "twin.json").is_file() else None
 
 
 def _twin_spec(data: DictConfig):
-    from .synthetic import TwinSpec
+    from .twin import TwinSpec
 
     try:
         spec = TwinSpec(int(data.seed), int(data.height), int(data.width), tuple(data.frames))

@@ -21,7 +21,7 @@ from ..errors import USER_EXIT, UserError
 from ..progress import bar as progress_bar
 from .hha import write_hha
 from .layout import DataError, discover, iter_frames
-from .synthetic import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
+from .twin import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
 
 
 def sequence_stats(root: Path, depth_unit_m: float, on_bad_frame: str) -> list[dict]:

@@ -28,8 +28,8 @@ __all__ = [
 
 def input_channels(cfg: DictConfig) -> list[int]:
     """Channels of each input stream: [modality] alone, or [3 (colour), modality]."""
-    second = int(cfg.modality.channels)
-    return [second] if cfg.fusion.name == "none" else [3, second]
+    channels = int(cfg.modality.channels)
+    return [channels] if cfg.fusion.name == "none" else [3, channels]
 
 
 INITS = ("weights", "twin", "msra")
@@ -66,21 +66,21 @@ def build_model(cfg: DictConfig) -> nn.Module:
     """
     m, fusion, modality = cfg.model, cfg.fusion, cfg.modality.name
     width, dropout = float(m.width), float(m.dropout)
-    second = int(cfg.modality.channels)
+    channels = int(cfg.modality.channels)
     if m.name == "tripnet":
         if fusion.name != "none":
             raise ValueError("model=tripnet is a single-stream net: use it with fusion=none")
-        return TripNet(second, width, dropout, m.region, m.overlap, m.crop)
+        return TripNet(channels, width, dropout, m.region, m.overlap, m.crop)
     if fusion.name == "none":
-        net = FCN32s(second, width, dropout, source="rgb" if modality == "rgb" else "hha")
+        net = FCN32s(channels, width, dropout, source="rgb" if modality == "rgb" else "hha")
     elif fusion.name == "early":
-        net = EarlyFusion(second, width, dropout)
+        net = EarlyFusion(channels, width, dropout)
     elif fusion.name == "mid":
-        net = MidFusion(modality, second, width, dropout, float(fusion.shared_dropout), fusion.at)
+        net = MidFusion(modality, channels, width, dropout, float(fusion.shared_dropout), fusion.at)
     elif fusion.name == "late_prop":
-        net = LateProportional(modality, second, width, dropout)
+        net = LateProportional(modality, channels, width, dropout)
     elif fusion.name == "late_overlay":
-        net = LateOverlay(modality, second, width, dropout, fusion.combine)
+        net = LateOverlay(modality, channels, width, dropout, fusion.combine)
     else:
         raise ValueError(f"unknown fusion {fusion.name!r}")
     if modality == "d":  # depth streams: from the HHA net (the authors' code) or a depth net

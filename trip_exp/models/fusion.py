@@ -17,15 +17,30 @@ from .vgg_fcn import FC_CHANNELS, N_CLASSES, FCN32s, Upscore, msra_, scaled
 class EarlyFusion(FCN32s):
     """One FCN on colour concatenated with depth (4 channels) or HHA (6) at the input."""
 
-    def __init__(self, second_channels: int, width: float = 1.0, dropout: float = 0.5):
-        super().__init__(3 + second_channels, width, dropout, source="rgb")
-        self.second_channels = second_channels
+    def __init__(self, channels: int, width: float = 1.0, dropout: float = 0.5):
+        super().__init__(3 + channels, width, dropout, source="rgb")
+        self.second_channels = channels
 
-    def forward(self, colour: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
-        return super().forward(torch.cat([colour, second], dim=1))
+    def forward(self, colour: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
+        return super().forward(torch.cat([colour, other], dim=1))
 
 
-class MidFusion(nn.Module):
+class TwoStream(nn.Module):
+    """A colour stream `rgb` and a second stream named after its modality (`d` or `hha`), in
+    that order (the order their layers draw their initial weights)."""
+
+    def __init__(self, modality: str, channels: int, width: float, dropout: float, **stream):
+        super().__init__()
+        self.modality = modality
+        self.rgb = FCN32s(3, width, dropout, source="rgb", **stream)
+        self.add_module(modality, FCN32s(channels, width, dropout, source="hha", **stream))
+
+    def streams(self, colour: torch.Tensor, other: torch.Tensor) -> list[torch.Tensor]:
+        """Each stream's output on its input."""
+        return [self.rgb(colour), getattr(self, self.modality)(other)]
+
+
+class MidFusion(TwoStream):
     """Two streams joined inside the net; the layers after the join are new ("shared").
 
     `at="pool5"` (the paper's text): pool5 activations concatenated, then new fc6, fc7, score.
@@ -37,19 +52,17 @@ class MidFusion(nn.Module):
 
     def __init__(
         self,
-        second: str,
-        second_channels: int,
+        modality: str,
+        channels: int,
         width: float = 1.0,
         dropout: float = 0.5,
         shared_dropout: float = 0.5,
         at: str = "pool5",
     ):
-        super().__init__()
         if at not in ("pool5", "fc6"):
             raise ValueError(f"fusion.at must be pool5 or fc6, not {at!r}")
-        self.at, self.second = at, second
-        self.rgb = FCN32s(3, width, dropout, upto=at, source="rgb")
-        self.add_module(second, FCN32s(second_channels, width, dropout, upto=at, source="hha"))
+        super().__init__(modality, channels, width, dropout, upto=at)
+        self.at = at
         joined = 2 * self.rgb.out_channels
         fc = scaled(FC_CHANNELS, width)
         if at == "pool5":
@@ -66,9 +79,9 @@ class MidFusion(nn.Module):
             if layer is not None:
                 msra_(layer)
 
-    def forward(self, colour: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
+    def forward(self, colour: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
         size = colour.shape[-2:]
-        h = torch.cat([self.rgb(colour), getattr(self, self.second)(second)], dim=1)
+        h = torch.cat(self.streams(colour, other), dim=1)
         if self.at == "pool5":
             h = self.drop6(self.relu6(self.fc6(h)))
         h = self.drop7(self.relu7(self.fc7(h)))
@@ -84,21 +97,18 @@ def mixdcnn(scores: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
     return (gate.unsqueeze(2) * z).sum(dim=0), gate
 
 
-class LateProportional(nn.Module):
+class LateProportional(TwoStream):
     """Two full FCNs trained jointly; their full-resolution score maps gated by MixDCNN."""
 
-    def __init__(self, second: str, second_channels: int, width=1.0, dropout=0.5):
-        super().__init__()
-        self.second = second
-        self.rgb = FCN32s(3, width, dropout, source="rgb")
-        self.add_module(second, FCN32s(second_channels, width, dropout, source="hha"))
+    def __init__(self, modality: str, channels: int, width=1.0, dropout=0.5):
+        super().__init__(modality, channels, width, dropout)
 
-    def forward(self, colour, second, return_gate: bool = False):
-        fused, gate = mixdcnn([self.rgb(colour), getattr(self, self.second)(second)])
+    def forward(self, colour, other, return_gate: bool = False):
+        fused, gate = mixdcnn(self.streams(colour, other))
         return (fused, gate) if return_gate else fused
 
 
-def overlay(colour, second, depth_valid, combine: str = "probabilities"):
+def overlay(colour, other, depth_valid, combine: str = "probabilities"):
     """Late overlay on two single-modality predictions: where depth was recorded the two are
     added, elsewhere colour's prediction stands (the paper, Section III-B).
 
@@ -108,11 +118,11 @@ def overlay(colour, second, depth_valid, combine: str = "probabilities"):
     softmax, computed here from the probabilities' log-odds (exact for two classes).
     """
     if combine == "probabilities":
-        both = (colour + second) / 2
+        both = (colour + other) / 2
     elif combine == "scores":
         lib = torch if isinstance(colour, torch.Tensor) else np
         eps = 1e-7
-        c, s = lib.clip(colour, eps, 1 - eps), lib.clip(second, eps, 1 - eps)
+        c, s = lib.clip(colour, eps, 1 - eps), lib.clip(other, eps, 1 - eps)
         logit = lib.log(c / (1 - c)) + lib.log(s / (1 - s))
         both = 1 / (1 + lib.exp(-logit))
     else:
@@ -121,21 +131,18 @@ def overlay(colour, second, depth_valid, combine: str = "probabilities"):
     return lib.where(depth_valid, both, colour)
 
 
-class LateOverlay(nn.Module):
+class LateOverlay(TwoStream):
     """The two single-modality nets late overlay combines. They are trained separately (as the
     `fusion=none` runs); this module exists so the approach has a model to describe and run."""
 
     def __init__(
-        self, second: str, second_channels: int, width=1.0, dropout=0.5, combine="probabilities"
+        self, modality: str, channels: int, width=1.0, dropout=0.5, combine="probabilities"
     ):
-        super().__init__()
-        self.second, self.combine = second, combine
-        self.rgb = FCN32s(3, width, dropout, source="rgb")
-        self.add_module(second, FCN32s(second_channels, width, dropout, source="hha"))
+        super().__init__(modality, channels, width, dropout)
+        self.combine = combine
 
-    def forward(self, colour, second, depth_valid):
-        p_colour = torch.softmax(self.rgb(colour), dim=1)[:, 1]
-        p_second = torch.softmax(getattr(self, self.second)(second), dim=1)[:, 1]
-        p = overlay(p_colour, p_second, depth_valid, self.combine)
+    def forward(self, colour, other, depth_valid):
+        p_colour, p_other = (torch.softmax(s, dim=1)[:, 1] for s in self.streams(colour, other))
+        p = overlay(p_colour, p_other, depth_valid, self.combine)
         # Back to two class scores (log-probabilities), so every model's output looks alike.
         return torch.log(torch.stack([1 - p, p], dim=1).clamp_min(1e-12))
