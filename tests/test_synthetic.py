@@ -214,11 +214,11 @@ def test_an_interrupted_render_leaves_no_half_twin(tmp_path, monkeypatch):
         return real(task)
 
     real = s.writer._frame_task
-    monkeypatch.setattr(s, "_frame_task", interrupted)
+    monkeypatch.setattr(s.writer, "_frame_task", interrupted)
     with pytest.raises(KeyboardInterrupt):
         s.generate(s.TwinSpec(0, 40, 64, (2, 2, 2, 2)), tmp_path / "twin", progress=False)
     assert list(tmp_path.iterdir()) == []
-    monkeypatch.setattr(s, "_frame_task", real)
+    monkeypatch.setattr(s.writer, "_frame_task", real)
     gone = subprocess.Popen(["true"])
     gone.wait()
     (tmp_path / f"twin.partial-{gone.pid}" / "colour").mkdir(parents=True)

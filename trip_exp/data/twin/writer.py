@@ -191,7 +191,7 @@ def twin_folder(spec: TwinSpec, cache_dir: Path) -> Path:
 def cached_twin(spec: TwinSpec, cache_dir: Path, progress: bool = True) -> Path:
     """The twin for ``spec`` under ``cache_dir``, generated on first use. Its folder name holds
     every parameter, so a changed parameter gives a new data set, never a stale one."""
-    from ..locking import file_lock
+    from ...locking import file_lock
 
     out = twin_folder(spec, cache_dir)
     if (out / "twin.json").is_file():
@@ -242,7 +242,7 @@ def write_previews(root: Path, rows: int = 6) -> list[Path]:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    from .layout import discover, read_frame
+    from ..layout import discover, read_frame
 
     out_dir = Path(root) / "preview"
     out_dir.mkdir(exist_ok=True)
