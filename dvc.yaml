@@ -10,7 +10,7 @@ vars:
     hha: data/hha
 stages:
   data:
-    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs 2 --no-hha
+    cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs ${jobs} --no-hha
     deps:
       - trip_exp/data/twin
       - conf/profile/${profile}.yaml
@@ -20,10 +20,12 @@ stages:
     outs:
       - ${data}
   hha:
-    cmd: python -m trip_exp.data hha ${data} --out ${hha} --floor-limit 1.9 --jobs 2
+    cmd: python -m trip_exp.data hha ${data} --out ${hha} --floor-limit ${floor_limit_m} --jobs ${jobs}
     deps:
       - ${data}
       - trip_exp/data/hha.py
+    params:
+      - floor_limit_m
     outs:
       - ${hha}
   pretrain:

@@ -3,6 +3,8 @@
 profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (laptop), paper (GPU)
 seed: 0               # initialisation and frame order of the nets, and the validation split
 data_seed: 0          # the synthetic twin (data stage)
+floor_limit_m: 1.9    # HHA_2: the floor at most this far below the camera (docs/facts.md §6)
+jobs: 2               # worker processes of the data and hha stages (not part of any result)
 # Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job
 # per approach), or `paper`: the paper's grid (docs/facts.md §5; the report keeps, per approach, the
 # point with the lowest mean validation loss).

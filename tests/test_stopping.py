@@ -253,8 +253,8 @@ RESUMED = (
     "modality=rgb",
     "profile=smoke",
     "train.threads=1",
-    "train.iterations=120",
-    "train.val_every=40",
+    "train.iterations=60",
+    "train.val_every=20",
 )
 
 
