@@ -33,13 +33,25 @@ def test_help_lists_the_groups():
     )
 
 
-VALID = [
-    (f, m) for f in options("fusion") for m in options("modality") if f == "none" or m != "rgb"
-]
+def valid(fusion: str, modality: str) -> bool:
+    from trip_exp.config import ConfigError, check_approach
+
+    try:
+        check_approach(fusion, modality)
+        return True
+    except ConfigError:
+        return False
 
 
-def test_eleven_approaches():
-    assert len(VALID) == 11
+VALID = [(f, m) for f in options("fusion") for m in options("modality") if valid(f, m)]
+
+
+def test_the_valid_approaches_are_table_one_rows():
+    """The approach rule (`config.check_approach`) admits exactly the paper's 11 rows."""
+    from trip_exp.tables import paper_rows
+
+    table1 = {(r.fusion, r.modality) for r in paper_rows() if r.table == "I"}
+    assert set(VALID) == table1 and len(table1) == 11
 
 
 @pytest.mark.parametrize(("fusion", "modality"), VALID)

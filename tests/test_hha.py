@@ -18,7 +18,7 @@ from trip_exp.data import discover, hha, read_frame
 from trip_exp.data import twin as s
 from trip_exp.data.hha import kinect2_matrix
 
-FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "nyu_hha"
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "nyu_hha"
 # NYU's colour camera as the toolbox uses it (1-based pixels), shifted to 0-based centres.
 NYU_K = np.array(
     [
@@ -30,8 +30,6 @@ NYU_K = np.array(
 
 
 def golden():
-    if not FIXTURES.is_dir():
-        pytest.skip(f"golden fixture folder {FIXTURES} is not here")
     depth = cv2.imread(str(FIXTURES / "depth_filled.png"), cv2.IMREAD_UNCHANGED) / 10000.0
     raw = cv2.imread(str(FIXTURES / "depth_raw.png"), cv2.IMREAD_UNCHANGED) / 10000.0
     matlab = cv2.imread(str(FIXTURES / "hha_matlab_bgr.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]

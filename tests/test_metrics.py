@@ -96,7 +96,10 @@ def test_object_indices_score_like_masks_and_memory_is_constant():
         by_mask.add(prob, labels, objects)
         by_index.add(prob, labels, object_pixels(objects))
     assert np.array_equal(by_mask.objects, by_index.objects)
-    assert by_mask.pixels.shape == (len(THRESHOLDS), 2)  # fixed-size histograms
+    one = Scores()
+    one.add(*frames[0][:2], frames[0][2])
+    sizes = [(s.pixels.nbytes, s.objects.nbytes) for s in (one, by_mask)]
+    assert sizes[0] == sizes[1]  # fixed-size histograms, whatever the number of frames
 
 
 def test_threshold_index_agrees_with_comparisons_at_every_grid_value():

@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -192,12 +193,15 @@ def working_copy(dst):
 
 
 def dvc(repo, *args):
+    """`dvc ARGS` of this interpreter; the stages' `python` is this interpreter too (first on
+    PATH), whatever `python` the shell would find."""
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     return subprocess.run(
         [sys.executable, "-m", "dvc", *args],
         cwd=repo,
         capture_output=True,
         text=True,
-        env={**os.environ, "DVC_NO_ANALYTICS": "1"},
+        env={**os.environ, "DVC_NO_ANALYTICS": "1", "PATH": path},
     )
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -147,8 +146,6 @@ def command_of(p: psutil.Process) -> str | None:
 @pytest.mark.slow
 @pytest.mark.parametrize("how, code", [("ctrl-c", 255), ("sigterm", -signal.SIGTERM)])
 def test_an_interrupted_dvc_repro_stops_its_sweep(tmp_path, cache, how, code):
-    if shutil.which("dvc") is None:
-        pytest.skip("dvc is not on PATH")
     repo, uri = tmp_path / "repo", f"sqlite:///{tmp_path}/mlflow.db"
     repo.mkdir()
     receipt = repo / "receipt.json"
@@ -158,10 +155,10 @@ def test_an_interrupted_dvc_repro_stops_its_sweep(tmp_path, cache, how, code):
         f"stages:\n  sweep:\n    cmd: {stage}\n    outs:\n      - receipt.json:\n"
         "          cache: false\n"
     )
-    for cmd in (["git", "init", "-q"], ["dvc", "init", "-q"]):
+    for cmd in (["git", "init", "-q"], [sys.executable, "-m", "dvc", "init", "-q"]):
         subprocess.run(cmd, cwd=repo, check=True, capture_output=True)
     log = tmp_path / "log"
-    proc = start(["dvc", "repro"], repo, cache, uri, log)
+    proc = start([sys.executable, "-m", "dvc", "repro"], repo, cache, uri, log)
     if how == "ctrl-c":
         os.killpg(proc.pid, signal.SIGINT)
     else:
