@@ -190,6 +190,25 @@ def start_mlflow(command: str, *args: str):
     pytest.fail(f"mlflow {command} did not start")
 
 
+def stop_mlflow(proc) -> None:
+    """SIGTERM to the server's process group, SIGKILL to what is left after 10 s: a slow
+    shutdown never turns a passed test into an error."""
+    import os
+    import signal
+    import subprocess
+
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(10)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
 @pytest.fixture(autouse=True, scope="session")
 def private_hydra_outputs(tmp_path_factory):
     """Where `run_app` and `start_app` put Hydra's output folders."""

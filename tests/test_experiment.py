@@ -13,7 +13,7 @@ from types import SimpleNamespace
 
 import pytest
 from conftest import run_app as app
-from conftest import start_app, start_mlflow
+from conftest import start_app, start_mlflow, stop_mlflow
 from mlflow.tracking import MlflowClient
 
 from trip_exp.config import PROJECT_ROOT
@@ -251,8 +251,7 @@ def test_tracking_server_receives_a_run(tmp_path, cache):
         arts = {a.path for a in MlflowClient(url).list_artifacts(runs[0].info.run_id)}
         assert "pr_curve.png" in arts
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(30)
+        stop_mlflow(server)
 
 
 def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):

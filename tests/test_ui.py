@@ -7,11 +7,10 @@ from __future__ import annotations
 import html
 import re
 import shutil
-import signal
 import subprocess
 
 import pytest
-from conftest import run_app, start_mlflow
+from conftest import run_app, start_mlflow, stop_mlflow
 
 CHROMIUM = shutil.which("chromium")
 
@@ -54,8 +53,7 @@ def test_the_printed_link_opens_the_training_runs_with_the_approaches(tmp_path, 
         page = render(f"{url}/{link[1]}")
         render(f"{url}/{link[1]}", screenshot=tmp_path / "runs.png")
     finally:
-        ui.send_signal(signal.SIGTERM)
-        ui.wait(30)
+        stop_mlflow(ui)
     assert "Send your first trace" not in page, page[:2000]  # not the GenAI overview
     assert "none-rgb" in page and "none-d" in page, page[:3000]
     assert "Run Name" in page and "python -m trip_exp" in page  # the runs table, its Source
