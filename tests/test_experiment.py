@@ -182,38 +182,6 @@ def test_a_failing_job_is_failed_and_the_sweep_goes_on(tmp_path, cache):
     assert "no such file" in failed.data.tags["error"]
 
 
-def test_sigterm_ends_the_runs_killed(tmp_path, cache):
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "trip_exp",
-            "fusion=none",
-            "modality=rgb",
-            "profile=smoke",
-            "train.iterations=100000",
-            f"tracking.uri={uri}",
-            f"hydra.run.dir={tmp_path}/run",
-        ],
-        cwd=PROJECT_ROOT,
-        env={**os.environ, **cache},
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline and not runs_of_safe(uri, "fold"):
-            time.sleep(0.5)
-        assert runs_of_safe(uri, "fold"), "the fold run never started"
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(60) == 143
-    finally:
-        proc.kill()
-    assert {r.info.status for r in runs_of(uri)} == {"KILLED"}
-
-
 def runs_of_safe(uri, level):
     try:
         return runs_of(uri, level)

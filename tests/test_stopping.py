@@ -277,7 +277,8 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(tmp_pat
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(60) == 143, log.read_text()[-3000:]
     (first,) = runs(uri, "approach")
-    assert first.info.status == "KILLED"
+    assert first.info.status == "KILLED"  # SIGTERM: every run it had open ends KILLED
+    assert sorted(r.info.status for r in runs(uri, "fold")) == ["FINISHED", "KILLED"]
     done_before = {
         r.data.tags["fold"]: r.info.run_id for r in runs(uri, "fold") if r.info.status == "FINISHED"
     }
