@@ -3,10 +3,10 @@
 # Slurm test: munged, slurmctld and slurmd from Debian's packages, one partition `local` with
 # this machine's cores, all state under $TRIP_EXP_SLURM_DIR (default /tmp/trip_exp-slurm).
 #
-#   sudo scripts/local_slurm.sh start    # installs slurm-wlm and munge if missing; idempotent
+#   scripts/local_slurm.sh start         # as root (or sudo); installs slurm-wlm and munge if missing
 #   export SLURM_CONF=/tmp/trip_exp-slurm/slurm.conf   # what `start` prints: sbatch needs it
 #   scripts/local_slurm.sh status
-#   sudo scripts/local_slurm.sh stop
+#   scripts/local_slurm.sh stop          # and the munged that start started
 #
 # Daemons run as root (slurmd starts each job as its submitter); no accounting database, so
 # `sacct` is unavailable (submitit then follows jobs by their result files) and `squeue`
@@ -74,9 +74,10 @@ running() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2>/dev/null; }
 start_munge() {
     if munge -n 2>/dev/null | unmunge >/dev/null 2>&1; then return; fi
     [ -s /etc/munge/munge.key ] || runuser -u munge -- mungekey --create >/dev/null
-    mkdir -p /run/munge /var/log/munge /var/lib/munge
+    mkdir -p "$STATE" /run/munge /var/log/munge /var/lib/munge
     chown munge:munge /run/munge /var/log/munge /var/lib/munge
     runuser -u munge -- munged
+    touch "$STATE/munged.ours"  # `stop` stops it again
     for _ in $(seq 50); do munge -n 2>/dev/null | unmunge >/dev/null 2>&1 && return; sleep 0.1; done
     echo "local_slurm.sh: munged did not start (see /var/log/munge/munged.log)" >&2
     exit 1
@@ -121,6 +122,10 @@ stop)
             for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.2; done
         fi
     done
+    if [ -f "$STATE/munged.ours" ]; then
+        pkill -u munge -x munged || true
+        rm -f "$STATE/munged.ours"
+    fi
     echo "Slurm stopped (state kept in $STATE; delete it for a fresh cluster)"
     ;;
 status)

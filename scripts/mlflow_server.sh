@@ -11,8 +11,10 @@
 # (127.0.0.1; see the README before binding another address), MLFLOW_PORT (5000), PG_PORT
 # (5433), MLFLOW_WORKERS (4), MLFLOW_AUTH (1: basic-auth; 0: no login, for a machine of one),
 # MLFLOW_AUTH_CACHE_S (60: how long a worker trusts a checked login; 0: check every request).
+# MLFLOW_DEFAULT_PERMISSION (EDIT: every user may log runs to every experiment, as a lab
+# sharing `trip_exp-<profile>-<data>` needs; READ: only to their own and granted ones).
 # Needs Debian's postgresql (installed when missing and run as root) and `pip install -e
-# '.[dev]'` (mlflow[auth], psycopg2). As root the database runs as the `postgres` user.
+# '.[dev]'` (mlflow[auth], psycopg 3). As root the database runs as the `postgres` user.
 set -euo pipefail
 
 DIR=${TRIP_EXP_SERVER_DIR:-/tmp/trip_exp-mlflow}
@@ -22,6 +24,7 @@ PG_PORT=${PG_PORT:-5433}
 WORKERS=${MLFLOW_WORKERS:-4}
 AUTH=${MLFLOW_AUTH:-1}
 AUTH_CACHE_S=${MLFLOW_AUTH_CACHE_S:-60}
+PERMISSION=${MLFLOW_DEFAULT_PERMISSION:-EDIT}
 PGDATA=$DIR/pg
 URL=http://$HOST:$PORT
 
@@ -91,13 +94,13 @@ start_db() {
 start_server() {
     local pw store
     pw=$(secret db_password)
-    store="postgresql://mlflow:$pw@127.0.0.1:$PG_PORT/mlflow"
+    store="postgresql+psycopg://mlflow:$pw@127.0.0.1:$PG_PORT/mlflow"  # psycopg 3, whatever SQLAlchemy's default
     local app=()
     if [ "$AUTH" = 1 ]; then
         (umask 077 && cat >"$DIR/auth.ini" <<INI
 [mlflow]
-default_permission = READ
-database_uri = postgresql://mlflow:$pw@127.0.0.1:$PG_PORT/mlflow_auth
+default_permission = $PERMISSION
+database_uri = postgresql+psycopg://mlflow:$pw@127.0.0.1:$PG_PORT/mlflow_auth
 admin_username = admin
 admin_password = $(secret admin_password)
 authorization_function = mlflow.server.auth:authenticate_request_basic_auth

@@ -523,6 +523,29 @@ def test_sweep_progress_counts_the_jobs_done(tmp_path):
     assert line.startswith("sweep: 3/8 jobs done (2 FINISHED, 1 SKIPPED), 0 min in, ETA ~")
 
 
+def test_a_sweep_whose_jobs_all_reported_but_that_waits_says_why(tmp_path, capsys):
+    """A cancelled Slurm job where Slurm has no sacct: every job has reported, one KILLED, and
+    the launcher waits on; after three progress lines the sweep says why and what to do."""
+    import json
+
+    from trip_exp.callbacks import STATUS_FILE
+    from trip_exp.progress import STALL_HINT, SweepProgress
+
+    for i, status in enumerate(["FINISHED", "KILLED"]):
+        (tmp_path / str(i)).mkdir()
+        (tmp_path / str(i) / STATUS_FILE).write_text(json.dumps({"status": status}))
+    progress = SweepProgress(tmp_path, 2, STATUS_FILE, every=0.05)
+    progress.start()
+    time.sleep(0.6)
+    progress.stop()
+    progress.join(2)
+    err = capsys.readouterr().err
+    assert err.count(STALL_HINT) == 1 and "2/2 jobs done (1 FINISHED, 1 KILLED)" in err
+    assert err.index(STALL_HINT) > err.index("sweep: 2/2") > -1
+    (tmp_path / "1" / STATUS_FILE).write_text(json.dumps({"status": "FINISHED"}))
+    assert not SweepProgress(tmp_path, 2, STATUS_FILE).ended_with_stops()
+
+
 @pytest.mark.slow
 def test_a_job_piped_to_a_file_shows_progress_every_30_s(tmp_path, cache):
     """No terminal: bars become plain lines every 15 s, folds print their job ETA."""

@@ -72,6 +72,14 @@ def eta(elapsed: float, done: int, total: int) -> str:
     return f"~{left:.0f} s" if left < 90 else f"~{left / 60:.0f} min"
 
 
+STALL_HINT = (
+    "sweep: every job has reported, some were stopped (KILLED), and the launcher is still "
+    "waiting: a requeued Slurm job reruns by itself; one that was cancelled is waited on for "
+    "ever where Slurm has no accounting (sacct). Ctrl-C is safe: the same command continues the "
+    "stopped runs, keeping their finished folds."
+)
+
+
 class SweepProgress(threading.Thread):
     """Prints `sweep: k/N jobs done (...), ETA ...` every `every` seconds from the status
     files the jobs write into the sweep folder, until stopped."""
@@ -82,16 +90,32 @@ class SweepProgress(threading.Thread):
         self.every, self.start_time, self.done = every, time.monotonic(), threading.Event()
 
     def run(self) -> None:
+        hinted, stalled = False, 0
         while not self.done.wait(self.every):
-            print(self.line(), file=sys.stderr, flush=True)
+            line = self.line()
+            print(line, file=sys.stderr, flush=True)
+            # Every job reported, some stopped, and the launcher still waits: on a Slurm
+            # without accounting (`sacct`) submitit never learns that a cancelled job ended.
+            stalled = stalled + 1 if self.ended_with_stops() else 0
+            if stalled >= 3 and not hinted:
+                print(STALL_HINT, file=sys.stderr, flush=True)
+                hinted = True
 
-    def line(self) -> str:
-        statuses = []
+    def statuses(self) -> list[str]:
+        found = []
         for path in self.sweep_dir.glob(f"*/{self.status_file}"):
             try:
-                statuses.append(json.loads(path.read_text()).get("status", "?"))
+                found.append(json.loads(path.read_text()).get("status", "?"))
             except (OSError, ValueError):  # being written
                 continue
+        return found
+
+    def ended_with_stops(self) -> bool:
+        found = self.statuses()
+        return bool(self.total) and len(found) >= self.total and "KILLED" in found
+
+    def line(self) -> str:
+        statuses = self.statuses()
         counts = {s: statuses.count(s) for s in sorted(set(statuses))}
         what = ", ".join(f"{n} {s}" for s, n in counts.items()) or "none yet"
         elapsed = time.monotonic() - self.start_time
