@@ -58,7 +58,7 @@ def server():
         added = subprocess.run([SCRIPT, "add-user", "lab"], env=env, capture_output=True, text=True)
         assert added.returncode == 0, added.stderr
         login = dict(kv.split("=", 1) for kv in added.stdout.split()[1:])
-        yield {"url": f"http://127.0.0.1:{port}", "folder": folder, "login": login}
+        yield {"url": f"http://127.0.0.1:{port}", "folder": folder, "login": login, "env": env}
     finally:
         subprocess.run([SCRIPT, "stop"], env=env, capture_output=True)
         shutil.rmtree(folder, ignore_errors=True)
@@ -148,6 +148,24 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
             text = Path(client.download_artifacts(r.info.run_id, "config.yaml", str(tmp_path)))
             assert not any(password in v for v in logged) and password not in text.read_text()
 
+        # Another lab member logs to the same experiment (the script's EDIT default).
+        added = subprocess.run(
+            [SCRIPT, "add-user", "bob"], env=server["env"], capture_output=True, text=True
+        )
+        bob = dict(kv.split("=", 1) for kv in added.stdout.split()[1:])
+        job = subprocess.run(
+            [sys.executable, "-m", "trip_exp", "fusion=none", "modality=rgb", "profile=smoke"]
+            + ["resume=false", "tracking=server", f"tracking.uri={url}"]
+            + [f"hydra.run.dir={tmp_path}/bob"],
+            cwd=PROJECT_ROOT,
+            env={**os.environ, **cache, **bob},
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert job.returncode == 0, job.stderr[-3000:]
+        assert f"in experiment {EXPERIMENT}" in job.stdout
+
         report = subprocess.run(
             [sys.executable, "-m", "trip_exp.report", "--tracking-uri", url]
             + ["--profile", "smoke", "--out", str(tmp_path / "results")],
@@ -160,7 +178,7 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
         assert report.returncode == 0, report.stderr[-3000:]
         assert "3/14 rows have a finished run" in report.stdout
         table = (tmp_path / "results" / "table1.md").read_text()
-        f1 = {r.info.run_name: r.data.metrics["f1"] for r in approaches}
+        f1 = {r.info.run_name: r.data.metrics["f1"] for r in approaches}  # bob's: the same
         for name, value in f1.items():
             assert f"{100 * value:.1f}" in table, (name, table)
     finally:
