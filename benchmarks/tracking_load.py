@@ -87,6 +87,7 @@ def client(uri, experiment, mine, barrier, results) -> None:
         from trip_exp.tracking import Tracker
 
         tracker = Tracker(uri, experiment)
+        logging.getLogger("mlflow.store.db.utils").setLevel(logging.CRITICAL)
     except Exception as err:
         failures += [
             f"{name}#{point}: client did not start: {one_line(err)}" for name, point in mine

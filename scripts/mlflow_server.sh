@@ -116,7 +116,9 @@ INI
         app=(--app-name basic-auth)
     fi
     mkdir -p "$DIR/artifacts"
-    setsid python -m mlflow server --host "$HOST" --port "$PORT" --workers "$WORKERS" \
+    # No usage telemetry: a lab's server should not phone home (nor can it here).
+    MLFLOW_DISABLE_TELEMETRY=${MLFLOW_DISABLE_TELEMETRY:-true} \
+        setsid python -m mlflow server --host "$HOST" --port "$PORT" --workers "$WORKERS" \
         --backend-store-uri "$store" --serve-artifacts --artifacts-destination "$DIR/artifacts" \
         "${app[@]}" >"$DIR/mlflow.log" 2>&1 </dev/null &
     echo $! >"$DIR/mlflow.pid"

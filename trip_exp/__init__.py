@@ -1,4 +1,12 @@
 """trip_exp: a reproduction harness for McMahon et al., "Multi-Modal Trip Hazard Affordance
 Detection On Construction Sites" (IEEE RA-L 2017)."""
 
+import os
+
+# MLflow's usage telemetry phones home from a thread that also sets and unsets an environment
+# variable; with many clients that raced `requests` reading the environment and lost runs
+# (KeyError '_MLFLOW_TELEMETRY_SESSION_ID' in the load benchmark). Nothing here may reach the
+# network at run time anyway. Set before MLflow is imported; an explicit setting wins.
+os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
 __version__ = "0.1.0"
