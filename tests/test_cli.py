@@ -201,6 +201,7 @@ def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
     assert config_hash(single_modality(overlay, modality)) == config_hash(single)
 
 
+@pytest.mark.slow  # 16 s; the fast tests dry-run every sweep (test_experiment.py)
 def test_a_dry_run_writes_nothing_and_estimates_each_job(tmp_path, cache):
     """No store, no Hydra folder, no status file; per job run or skip, what it implies and a
     time; a sweep total. Estimates come from runs already made on this host."""

@@ -255,41 +255,51 @@ RESUMED = (
 )
 
 
-def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(tmp_path, cache):
-    """SIGTERM in fold 2 (a preemption, `scancel`, a requeue): the run ends KILLED. The same
-    command again continues that run: fold 1 is not trained again, the interrupted fold is
-    trained anew, and the approach's numbers are those of its four finished folds."""
+def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
+    tmp_path, cache, monkeypatch, capsys
+):
+    """A stop in fold 2 (SIGTERM from a preemption, `scancel` or a requeue, raised in the job
+    as `Killed`) ends the runs KILLED. The same job again continues that run: fold 1 is not
+    trained again, the interrupted fold is trained anew, and the approach's numbers are those
+    of its four finished folds."""
+    from hydra import compose, initialize_config_dir
+
+    from trip_exp import experiment
+    from trip_exp.config import CONF_DIR
     from trip_exp.experiment import point_metrics
     from trip_exp.metrics import average, operating_points, scores_of
+    from trip_exp.stopping import Killed
 
-    uri, log = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "log"
-    cmd = [sys.executable, "-m", "trip_exp", *RESUMED, f"tracking.uri={uri}"]
-    cmd += [f"hydra.run.dir={tmp_path}/run"]
-    proc = subprocess.Popen(
-        cmd, env={**os.environ, **cache}, stdout=log.open("w"), stderr=subprocess.STDOUT
-    )
-    deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None:
-        folds = runs(uri, "fold")
-        if any(r.info.status == "FINISHED" for r in folds) and len(folds) == 2:
-            break
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGTERM)
-    assert proc.wait(60) == 143, log.read_text()[-3000:]
+    monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[*RESUMED, f"tracking.uri={uri}"])
+    real, folds_started = experiment.run_fold, []
+
+    def stopped_in_fold_two(*args, **kwargs):
+        folds_started.append(1)
+        if len(folds_started) == 2:
+            raise Killed(signal.SIGTERM)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(experiment, "run_fold", stopped_in_fold_two)
+    with pytest.raises(Killed):
+        experiment.run(cfg, progress=False)
     (first,) = runs(uri, "approach")
-    assert first.info.status == "KILLED"  # SIGTERM: every run it had open ends KILLED
+    assert first.info.status == "KILLED"  # every run it had open ends KILLED
     assert sorted(r.info.status for r in runs(uri, "fold")) == ["FINISHED", "KILLED"]
     done_before = {
         r.data.tags["fold"]: r.info.run_id for r in runs(uri, "fold") if r.info.status == "FINISHED"
     }
-    assert len(done_before) == 1, log.read_text()[-3000:]
 
-    again = subprocess.run(cmd, env={**os.environ, **cache}, capture_output=True, text=True)
-    assert again.returncode == 0, again.stderr[-3000:]
-    assert f"continuing run {first.info.run_id}, which ended KILLED" in again.stdout
-    assert "kept, finished before as run" in again.stdout
+    monkeypatch.setattr(experiment, "run_fold", real)
+    capsys.readouterr()
+    outcome = experiment.run(cfg, progress=False)
+    out = capsys.readouterr().out
+    assert outcome.status == "FINISHED" and outcome.run_id == first.info.run_id
+    assert f"continuing run {first.info.run_id}, which ended KILLED" in out
+    assert out.count("kept, finished before as run") == 1
     (approach,) = runs(uri, "approach")
-    assert approach.info.run_id == first.info.run_id
     assert approach.info.status == "FINISHED"
     assert approach.data.tags["attempts"] == "2" and "error" not in approach.data.tags
     folds = runs(uri, "fold")
