@@ -99,19 +99,27 @@ def test_a_request_without_a_login_is_refused(server, tmp_path):
     ]
 
 
-def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
-    url, login = server["url"], server["login"]
-    env = {**os.environ, **cache, **login}
-    sweep = subprocess.run(
-        [sys.executable, "-m", "trip_exp", "-m", "fusion=none", "modality=rgb,d,hha"]
-        + ["profile=smoke", "hydra/launcher=joblib", "hydra.launcher.n_jobs=3"]
-        + ["train.threads=1", "tracking=server", f"tracking.uri={url}"]
-        + [f"hydra.sweep.dir={tmp_path}/multirun"],
+def module(name: str, *args: str, env: dict) -> subprocess.CompletedProcess:
+    """`python -m NAME ARGS` from the project root, its output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", name, *args],
         cwd=PROJECT_ROOT,
         env=env,
         capture_output=True,
         text=True,
         timeout=900,
+    )
+
+
+def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
+    url, login = server["url"], server["login"]
+    env = {**os.environ, **cache, **login}
+    sweep = module(
+        "trip_exp",
+        *("-m", "fusion=none", "modality=rgb,d,hha", "profile=smoke", "train.threads=1"),
+        *("hydra/launcher=joblib", "hydra.launcher.n_jobs=3", "tracking=server"),
+        *(f"tracking.uri={url}", f"hydra.sweep.dir={tmp_path}/multirun"),
+        env=env,
     )
     assert sweep.returncode == 0, sweep.stderr[-3000:]
     assert "sweep: 3 FINISHED" in sweep.stdout
@@ -153,27 +161,19 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
             [SCRIPT, "add-user", "bob"], env=server["env"], capture_output=True, text=True
         )
         bob = dict(kv.split("=", 1) for kv in added.stdout.split()[1:])
-        job = subprocess.run(
-            [sys.executable, "-m", "trip_exp", "fusion=none", "modality=rgb", "profile=smoke"]
-            + ["resume=false", "tracking=server", f"tracking.uri={url}"]
-            + [f"hydra.run.dir={tmp_path}/bob"],
-            cwd=PROJECT_ROOT,
+        job = module(
+            "trip_exp",
+            *("fusion=none", "modality=rgb", "profile=smoke", "resume=false", "tracking=server"),
+            *(f"tracking.uri={url}", f"hydra.run.dir={tmp_path}/bob"),
             env={**os.environ, **cache, **bob},
-            capture_output=True,
-            text=True,
-            timeout=600,
         )
         assert job.returncode == 0, job.stderr[-3000:]
         assert f"in experiment {EXPERIMENT}" in job.stdout
 
-        report = subprocess.run(
-            [sys.executable, "-m", "trip_exp.report", "--tracking-uri", url]
-            + ["--profile", "smoke", "--out", str(tmp_path / "results")],
-            cwd=PROJECT_ROOT,
+        report = module(
+            "trip_exp.report",
+            *("--tracking-uri", url, "--profile", "smoke", "--out", str(tmp_path / "results")),
             env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
         )
         assert report.returncode == 0, report.stderr[-3000:]
         assert "3/14 rows have a finished run" in report.stdout
