@@ -199,5 +199,13 @@ def test_a_job_whose_node_died_is_killed_then_requeued(tmp_path, slurm, cache, m
     finally:
         subprocess.run([PROJECT_ROOT / "scripts" / "local_slurm.sh", "start"], check=True)
     start_now(job)
-    assert proc.wait(600) == 0, log.read_text()[-3000:]
+    # Debian's slurmctld 22.05 has been seen to segfault as the dead node's requeued job
+    # starts; restart it from its saved state, as an admin's service manager would.
+    deadline = time.time() + 600
+    while proc.poll() is None and time.time() < deadline:
+        if not slurm_up():
+            subprocess.run([PROJECT_ROOT / "scripts" / "local_slurm.sh", "start"], check=True)
+            start_now(job)
+        time.sleep(2)
+    assert proc.wait(10) == 0, log.read_text()[-3000:]
     assert_continued(uri, attempts=2)
