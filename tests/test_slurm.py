@@ -174,6 +174,10 @@ def kill_node(job: str) -> None:
             p.kill()
         except psutil.Error:
             pass
+    psutil.wait_procs(victims, timeout=10)
+    # The node comes back as a replaced machine would: without the dead slurmd's spool (its
+    # stale record of the killed job step made Debian's slurmctld 22.05 segfault on return).
+    shutil.rmtree(SLURM_CONF.parent / "spool", ignore_errors=True)
 
 
 def test_a_job_whose_node_died_is_killed_then_requeued(tmp_path, slurm, cache, monkeypatch):
