@@ -10,6 +10,7 @@ line naming the stale stages and the command that refreshes them. CI runs it bef
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -20,12 +21,16 @@ MISSING = ("deleted", "not in cache")
 
 def stale_stages(repo: Path, regenerated=REGENERATED) -> dict[str, list[str]]:
     """Stage -> what changed, for every stage whose recorded state differs from the tree."""
+    tmp = Path(repo) / ".dvc" / "tmp"
+    had_tmp = tmp.exists()
     proc = subprocess.run(
         [sys.executable, "-m", "dvc", "status", "--json"],
         cwd=repo,
         capture_output=True,
         text=True,
     )
+    if not had_tmp:  # DVC's lock files of this read-only check: leave the tree as it was
+        shutil.rmtree(tmp, ignore_errors=True)
     if proc.returncode != 0:
         raise RuntimeError(f"dvc status failed in {repo}: {proc.stderr.strip()[-500:]}")
     status = json.loads(proc.stdout or "{}")
