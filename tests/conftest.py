@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import zlib
 from pathlib import Path
 
@@ -98,13 +99,7 @@ def hermetic(args) -> list[str]:
     return args
 
 
-def _counter():
-    import itertools
-
-    return itertools.count()
-
-
-_COUNT = _counter()
+_COUNT = itertools.count()
 
 
 def run_app(*args, env=None, cwd=None, **kw):
