@@ -13,10 +13,11 @@ stages:
     cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs ${jobs} --no-hha
     deps:
       - trip_exp/data/twin
-      - conf/profile/${profile}.yaml
     params:
       - profile
       - data_seed
+      - conf/profile/${profile}.yaml:  # the twin it renders, not the rest of the profile
+          - profile.twin
     outs:
       - ${data}
   hha:
@@ -43,8 +44,10 @@ stages:
       - conf/model/fcn32s_vgg16.yaml
     params:
       - profile
-      - conf/profile/${profile}.yaml:  # its `profile` block only: not the fine-tuning settings
+      - conf/profile/${profile}.yaml:  # what the pretraining reads, not the fine-tuning settings
           - profile
+          - model.width
+          - data
     outs:
       - data/pretrained:
           cache: false
@@ -67,6 +70,8 @@ stages:
         - trip_exp/callbacks.py
         - trip_exp/experiment.py
         - trip_exp/train.py
+        - trip_exp/stacked.py
+        - trip_exp/fold_runs.py
         - trip_exp/metrics.py
         - trip_exp/tracking.py
         - trip_exp/store.py
@@ -106,6 +111,8 @@ stages:
       - trip_exp/callbacks.py
       - trip_exp/experiment.py
       - trip_exp/train.py
+      - trip_exp/stacked.py
+      - trip_exp/fold_runs.py
       - trip_exp/metrics.py
       - trip_exp/tracking.py
       - trip_exp/store.py

@@ -9,8 +9,8 @@ defaults:
   - data: synthetic
   - folds: by_floor
   - optimiser: sgd_caffe
-  - profile: cpu   # picks the optimiser too; an explicit optimiser=... wins
   - tracking: local
+  - profile: cpu   # sets the groups' sizes (model.width, data.input, ...) and the optimiser
   - override hydra/help: trip_exp
 
 seed: 0
@@ -25,6 +25,9 @@ train:
   device: auto      # cuda when there is one, else cpu
   amp: false        # bfloat16 autocast, on CUDA only
   threads: null     # torch CPU threads per job (1 with hydra/launcher=joblib on 2 cores)
+  channels_last: true   # NHWC activations: faster on CPU and GPU (benchmarks/train.py)
+  stack: auto       # folds: train the approach's folds as one stacked net (torch.vmap), each
+                    # its own frames, rate and snapshot; auto: on CUDA only; off: one by one
 
 hydra:
   callbacks:

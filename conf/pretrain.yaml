@@ -2,20 +2,24 @@
 # CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
 defaults:
   - schema_pretrain
-  - _self_
   - modality: rgb
   - model: fcn32s_vgg16
   - optimiser: adam    # unused: pretraining has its own Adam settings (profile.pretrain)
-  - profile: cpu
   - tracking: local
+  - profile: cpu
+  - _self_
 
 out: null       # where to write the weights (and a .json beside them)
 out_dir: null   # or: write <out_dir>/<modality>.pt; both null: the cache that model.init=twin reads
+
+tracking:
+  experiment: trip_exp-pretrain-${profile.name}
 
 train:
   device: auto
   amp: false
   threads: null
+  channels_last: true
 
 hydra:
   callbacks:

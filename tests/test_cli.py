@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import itertools
+import os
+import subprocess
+import sys
 
 import pytest
 from conftest import run_app
 from hydra import compose, initialize_config_dir
 
-from trip_exp.config import CONF_DIR, ConfigError, check_approach, options
+from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, check_approach, options
 
 
 def test_help_lists_the_groups():
@@ -174,14 +177,20 @@ def test_a_store_that_cannot_be_written_is_named_in_seconds(tmp_path, where):
         db = tmp_path / "afile" / "mlflow.db"
         expected = f"error: tracking store {db}: {tmp_path / 'afile'} is not a folder"
     else:
-        if os.geteuid() == 0:
-            pytest.skip("root may write a read-only file")
         db = tmp_path / "mlflow.db"
         db.write_bytes(b"")
         db.chmod(0o444)
         expected = f"error: tracking store {db} is not writable"
+    args = ["profile=smoke", f"tracking.uri=sqlite:///{db}", f"hydra.run.dir={tmp_path}/run"]
     start = time.monotonic()
-    proc = run_app("profile=smoke", f"tracking.uri=sqlite:///{db}", f"hydra.run.dir={tmp_path}/run")
+    if os.geteuid() == 0 and where == "read-only file":
+        # Root writes any file: run the app without the capability that lets it.
+        drop = "-dac_override,-fowner"
+        cmd = ["setpriv", f"--inh-caps={drop}", f"--bounding-set={drop}"]
+        cmd += [sys.executable, "-m", "trip_exp", *args]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=PROJECT_ROOT)
+    else:
+        proc = run_app(*args)
     assert time.monotonic() - start < 30
     assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [expected], proc.stderr
 
@@ -243,3 +252,34 @@ def test_system_metrics_are_on_by_default_for_the_paper_profile(profile, on):
             compose("config", [f"profile={profile}", "tracking=server"]).tracking.system_metrics
             is on
         )
+
+
+def test_a_slurm_launcher_without_slurm_says_what_to_do_in_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "SLURM_CONF"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "trip_exp", "-m", "profile=smoke", "hydra/launcher=local_slurm"],
+        capture_output=True,
+        text=True,
+        cwd=PROJECT_ROOT,
+        env=env,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "scripts/local_slurm.sh start" in proc.stderr
+    assert "SLURM_CONF" in proc.stderr or "no `sbatch` on PATH" in proc.stderr
+
+    # A cluster that refuses the jobs: sbatch's reason, not submitit's traceback.
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    sbatch = bin_dir / "sbatch"
+    sbatch.write_text(
+        "#!/bin/sh\necho 'sbatch: error: Batch job submission failed: Invalid partition' >&2\n"
+        "exit 1\n"
+    )
+    sbatch.chmod(0o755)
+    env["PATH"] = f"{bin_dir}{os.pathsep}{env['PATH']}"
+    proc = run_app("-m", "profile=smoke", "hydra/launcher=cluster", env=env)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    last = proc.stderr.strip().splitlines()[-1]
+    reason = "sbatch: error: Batch job submission failed: Invalid partition"
+    assert last == f"error: Slurm refused the jobs: {reason}"
+    assert "Traceback" not in proc.stderr

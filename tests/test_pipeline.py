@@ -67,8 +67,9 @@ from trip_exp.config import CONF_DIR
 from trip_exp.experiment import run
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
     for over in (["fusion=late_prop", "modality=hha"], ["fusion=late_overlay", "modality=d"],
-                 ["model=tripnet", "folds=ground_floor"]):
-        cfg = compose("config", ["profile=smoke", *over, "model.init=weights",
+                 ["model=tripnet"]):
+        # one fold each (ground_floor): the same code runs as for four
+        cfg = compose("config", ["profile=smoke", "folds=ground_floor", *over, "model.init=weights",
                                  "data.root={root}", "data.hha_root={hha}"])
         run(cfg, progress=False)
 """

@@ -49,17 +49,17 @@ def test_every_modality_reaches_the_net_as_its_pretrained_net_saw_it(profile, tw
     """unit profiles: std ~1 for every modality (the depth-scaling bug made depth 0.003);
     the paper profile: exactly Caffe's NYUDv2 preprocessing."""
     cfg = composed(f"profile={profile}")
-    size = (int(cfg.profile.input.height) // 2, int(cfg.profile.input.width) // 2)
+    size = (int(cfg.data.input.height) // 2, int(cfg.data.input.width) // 2)
     for modality in ("rgb", "hha", "d"):
         x = torch.stack(
             [
                 network_input(
-                    modality, modality_image(f, modality, "HHA_2"), size, cfg.profile.normalise
+                    modality, modality_image(f, modality, "HHA_2"), size, cfg.data.normalise
                 )
                 for f in twin_frames
             ]
         )
-        if cfg.profile.normalise == "unit":
+        if cfg.data.normalise == "unit":
             assert 0.5 < float(x.std()) < 2.0, (profile, modality, float(x.std()))
         else:
             first = twin_frames[0]

@@ -136,7 +136,9 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
         for a in approaches:
             children = [f for f in folds if f.data.tags["mlflow.parentRunId"] == a.info.run_id]
             assert len(children) == 4
-            assert a.data.tags["mlflow.user"] and "f1" in a.data.metrics
+            # the login the server knows, not this machine's account
+            assert a.data.tags["mlflow.user"] == login["MLFLOW_TRACKING_USERNAME"]
+            assert "f1" in a.data.metrics
 
         # Artifacts: stored by the server, fetched through it (no shared filesystem).
         fold = folds[0]

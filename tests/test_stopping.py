@@ -266,7 +266,7 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
 
     from trip_exp import experiment
     from trip_exp.config import CONF_DIR
-    from trip_exp.experiment import point_metrics
+    from trip_exp.fold_runs import point_metrics
     from trip_exp.metrics import average, operating_points, scores_of
     from trip_exp.stopping import Killed
 

@@ -19,7 +19,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from .callbacks import STATUS_FILE, SWEEP_JOBS
-from .config import check_command_line, check_overrides, run_app
+from .config import check_command_line, check_launcher, check_overrides, run_app
 from .data import configured_root
 from .errors import USER_EXIT, UserError
 from .metrics import METRICS
@@ -156,6 +156,7 @@ def dry_run(job: list[str]) -> bool:
 if __name__ == "__main__":
     try:
         check_overrides(sys.argv[1:])
+        check_launcher(sys.argv[1:])
         jobs = check_command_line(sys.argv[1:])
         if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
             from .plan import show

@@ -34,8 +34,19 @@ def approaches() -> str:
     )
 
 
+# TripNet classifies colour regions: conf/model/tripnet.yaml chooses these two for it.
+TRIPNET_STREAMS = ("none", "rgb")  # fusion, modality
+
+
+def approach_name(cfg) -> str:
+    """`tripnet` or `<fusion>-<modality>`: the approach run's name, a table row's key."""
+    if cfg.model.name == "tripnet":
+        return "tripnet"
+    return f"{cfg.fusion.name}-{cfg.modality.name}"
+
+
 def check_approach(fusion: str, modality: str, model: str = "fcn32s_vgg16") -> None:
-    if model == "tripnet" and (fusion, modality) != ("none", "rgb"):
+    if model == "tripnet" and (fusion, modality) != TRIPNET_STREAMS:
         raise ConfigError(
             f"model=tripnet classifies colour regions only: it takes fusion=none modality=rgb, "
             f"not fusion={fusion} modality={modality}"
@@ -65,12 +76,34 @@ def check_overrides(args: list[str]) -> None:
                 raise ConfigError(f"unknown {m['group']} {v!r}; choose from: {', '.join(known)}")
         chosen[m["group"]] = values
     for model in chosen.get("model", ["fcn32s_vgg16"]):
-        # TripNet's config picks fusion=none modality=rgb itself.
-        implied = ["none"] if model == "tripnet" else [None]
-        for fusion in chosen.get("fusion", implied):
-            for modality in chosen.get("modality", ["rgb"] if model == "tripnet" else [None]):
+        implied = TRIPNET_STREAMS if model == "tripnet" else (None, None)
+        for fusion in chosen.get("fusion", [implied[0]]):
+            for modality in chosen.get("modality", [implied[1]]):
                 if fusion is not None and modality is not None:
                     check_approach(fusion, modality, model)
+
+
+SLURM_LAUNCHERS = ("local_slurm", "cluster")  # conf/hydra/launcher: submitit's Slurm launcher
+
+
+def check_launcher(args: list[str]) -> None:
+    """A Slurm launcher needs `sbatch`, and the one-node Slurm its SLURM_CONF: one line saying
+    so, not submitit's traceback after Hydra started."""
+    import shutil
+
+    chosen = [a.split("=", 1)[1] for a in args if a.startswith("hydra/launcher=")]
+    if not chosen or chosen[-1] not in SLURM_LAUNCHERS:
+        return
+    launcher = chosen[-1]
+    start = "sudo scripts/local_slurm.sh start"
+    if shutil.which("sbatch") is None:
+        hint = f"run `{start}`" if launcher == "local_slurm" else "run it on a Slurm login node"
+        raise ConfigError(f"hydra/launcher={launcher}: no `sbatch` on PATH; {hint}")
+    if launcher == "local_slurm" and not os.environ.get("SLURM_CONF"):
+        raise ConfigError(
+            f"hydra/launcher=local_slurm: SLURM_CONF is not set; after `{start}`: "
+            "export SLURM_CONF=/tmp/trip_exp-slurm/slurm.conf"
+        )
 
 
 def composition_error(err: BaseException) -> str:
@@ -153,6 +186,12 @@ def run_app(main) -> None:
             raise
         print(f"error: {composition_error(err)}", file=sys.stderr)
         sys.exit(2)
+    except Exception as err:  # submitit's: sbatch refused the jobs (its stderr is the reason)
+        if type(err).__name__ != "FailedJobError" or wanted_traceback:
+            raise
+        reason = [line for line in str(err).splitlines() if line.strip()] or [repr(err)]
+        print(f"error: Slurm refused the jobs: {reason[-1]}", file=sys.stderr)
+        sys.exit(2)
 
 
 def _number(cfg, key: str, low, high=None, *, integer=False, optional=False, open_low=False):
@@ -182,8 +221,8 @@ def check_values(cfg) -> None:
     for key in (
         "train.iterations",
         "train.val_every",
-        "profile.input.height",
-        "profile.input.width",
+        "data.input.height",
+        "data.input.width",
     ):
         _number(cfg, key, 1, integer=True)
     _number(cfg, "train.threads", 1, integer=True, optional=True)

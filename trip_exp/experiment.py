@@ -6,34 +6,35 @@ saved test predictions of the two matching single-modality runs (running them if
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from .config import check_approach
+from .config import approach_name, check_approach
 from .data import data_root, discover, iter_frames, make_folds
 from .data.dataset import Sample, make_samples, stream_modalities
 from .data.folds import Fold
 from .data.layout import drop_frames
+from .fold_runs import (
+    FoldResult,
+    fold_params,
+    kept_fold,
+    load_predictions,
+    log_curves,
+    log_fold,
+    log_fold_inputs,
+    point_metrics,
+    weight_tags,
+)
 from .locking import named_lock
 from .metrics import METRICS, Scores, frame_stats, object_pixels, operating_points, scores_of
 from .models import build_model, start_weights
 from .progress import eta
+from .stacked import stacks_folds
 from .train import TrainResult, predict, train
-
-
-@dataclass
-class FoldResult:
-    fold: Fold
-    curves: dict[str, np.ndarray]
-    points: dict[str, dict[str, float]]
-    predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
-    training: TrainResult | None = None
-    trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
-    frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
 
 
 def seed_everything(seed: int) -> None:
@@ -58,8 +59,8 @@ def load(cfg: DictConfig):
     )
     sequences = drop_frames(sequences, {(f.files.sequence, f.files.index) for f in frames})
     folds = make_folds(sequences, cfg.folds.test, cfg.folds.val_fraction, int(cfg.seed))
-    size = (int(cfg.profile.input.height), int(cfg.profile.input.width))
-    samples = make_samples(frames, modalities, size, cfg.data.hha_folder, cfg.profile.normalise)
+    size = (int(cfg.data.input.height), int(cfg.data.input.width))
+    samples = make_samples(frames, modalities, size, cfg.data.hha_folder, cfg.data.normalise)
     for s in samples.values():  # scored in every run: keep indices, not masks
         s.objects = object_pixels(s.objects)
     return root, folds, samples
@@ -98,7 +99,6 @@ def run_fold(
     model = build_model(cfg)
     train_set = [samples[k] for k in fold.train]
     val_set = [samples[k] for k in fold.val]
-    test_set = [samples[k] for k in fold.test]
     result = train(
         model,
         train_set,
@@ -109,6 +109,37 @@ def run_fold(
         progress=progress,
         on_validate=on_validate,
     )
+    return tested(cfg, fold, model, result, samples)
+
+
+def run_folds_stacked(
+    cfg: DictConfig, folds: list[Fold], samples: dict, progress=True, desc="", on_validate=None
+) -> list[FoldResult]:
+    """`run_fold` for several folds at once (`train.stack`): each fold's net starts as
+    `run_fold`'s would, and all train in one stacked computation (`stacked.train_stacked`)."""
+    from .stacked import train_stacked
+
+    seed = int(cfg.seed)
+    models = []
+    for _ in folds:
+        seed_everything(seed)  # every fold's net starts from the same draw, as one by one
+        models.append(build_model(cfg))
+    results = train_stacked(
+        models,
+        [[samples[k] for k in f.train] for f in folds],
+        [[samples[k] for k in f.val] for f in folds],
+        [cfg] * len(folds),
+        [seed] * len(folds),
+        desc=desc,
+        progress=progress,
+        on_validate=on_validate,
+    )
+    return [tested(cfg, f, m, r, samples) for f, m, r in zip(folds, models, results, strict=True)]
+
+
+def tested(cfg, fold: Fold, model, result: TrainResult, samples: dict) -> FoldResult:
+    """The trained net of a fold on its test floor: predictions, curves and points."""
+    test_set = [samples[k] for k in fold.test]
     probs = predict(model, test_set, cfg)
     frames = per_frame(test_set, probs)
     curves = scores_of(frames).curves()
@@ -135,12 +166,6 @@ class ApproachOutcome:
     folds: list[tuple[str, dict]] = field(default_factory=list)
     trivial: dict[str, float] = field(default_factory=dict)  # fold-averaged, like the points
     error: str = ""
-
-
-def describe(cfg: DictConfig) -> str:
-    if cfg.model.name == "tripnet":
-        return "tripnet"
-    return f"{cfg.fusion.name}-{cfg.modality.name}"
 
 
 FUSION_TEXT = {
@@ -194,122 +219,6 @@ def fold_hash(chash: str, fold: Fold) -> str:
     return hashlib.sha256(f"{chash}/{fold.name}".encode()).hexdigest()[:16]
 
 
-def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
-    """The max-F1 point's values and the point at 0.5 as `<m>_at_0.5` (its threshold is a
-    tag: a setting, not a metric to chart)."""
-    values = {m: v for m, v in points["max_f1"].items() if m != "threshold"}
-    values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
-    return values
-
-
-def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
-    """`curves.csv` and the `curves` table of `curves`, and the two figures of every curve
-    set in `series`."""
-    from . import plots
-
-    tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
-    tracker.log_table(run_id, curves, "curves")
-    for name, make in (
-        ("pr_curve.png", plots.precision_recall),
-        ("iou_vs_obj_det.png", plots.iou_vs_detection),
-    ):
-        fig = make(series, title=title)
-        tracker.client.log_figure(run_id, fig, name)
-        plots.close(fig)
-
-
-def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
-    """A fold's metrics (its losses are logged live: `Tracker.live_losses`), curves and
-    predictions."""
-    values = point_metrics(result.points)
-    values |= {f"trivial_{m}": v for m, v in result.trivial.items() if m != "threshold"}
-    tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
-    if result.training is not None:
-        t = result.training
-        values |= {"val_loss": t.best_val_loss, "train_seconds": t.seconds}
-        tracker.client.set_tag(run_id, "best_iteration", str(t.best_iteration))
-    tracker.log_metrics(run_id, values)
-    name = result.fold.name
-    log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
-    from .tracking import temp_dir
-
-    with temp_dir() as tmp:
-        path = Path(tmp) / "predictions.npz"
-        arrays = {
-            f"{seq}/{samples[(seq, idx)].stem}": p.astype(np.float16)
-            for (seq, idx), p in result.predictions.items()
-        }
-        np.savez_compressed(path, **arrays)
-        tracker.log_file(run_id, path)
-        # Per-frame sufficient statistics, in test-frame order (`frames` names them).
-        stats = Path(tmp) / "frame_stats.npz"
-        names = np.array([f"{seq}/{samples[(seq, idx)].stem}" for seq, idx in result.fold.test])
-        np.savez_compressed(stats, frames=names, **result.frames)
-        tracker.log_file(run_id, stats)
-
-
-def fold_params(fold: Fold) -> dict[str, str | int]:
-    return {
-        "fold.name": fold.name,
-        "fold.test": ",".join(sorted({seq for seq, _ in fold.test})),
-        "fold.n_train": len(fold.train),
-        "fold.n_val": len(fold.val),
-        "fold.n_test": len(fold.test),
-    }
-
-
-def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) -> None:
-    """The fold's train, validation and test frames as MLflow dataset inputs."""
-    import hashlib
-
-    for role, keys in (("train", fold.train), ("val", fold.val), ("test", fold.test)):
-        frames = sorted(f"{seq}/{idx}" for seq, idx in keys)
-        part = hashlib.sha256((digest + "".join(frames)).encode()).hexdigest()
-        floors = sorted({seq for seq, _ in keys})
-        tracker.log_dataset(
-            run_id,
-            f"{cfg.data.name}-{fold.name}-{role}",
-            part,
-            root,
-            role,
-            {"frames": len(frames), "floors": floors, "data_digest": digest},
-        )
-
-
-def kept_fold(tracker, run, fold: Fold) -> FoldResult:
-    """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
-    back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
-    as computed, so the approach's numbers are those of an uninterrupted job."""
-    from .tracking import temp_dir
-
-    with temp_dir() as tmp:
-        path = tracker.download(run.info.run_id, "frame_stats.npz", Path(tmp))
-        with np.load(path) as saved:
-            frames = {k: saved[k] for k in saved.files if k != "frames"}
-    curves = scores_of(frames).curves()
-    m, tags = run.data.metrics, run.data.tags
-    training = None
-    if "val_loss" in m:
-        training = TrainResult(int(tags.get("best_iteration", 0)), m["val_loss"])
-    trivial = {k: m[f"trivial_{k}"] for k in METRICS}
-    return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
-
-
-def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
-    from .tracking import temp_dir
-
-    with temp_dir() as tmp:
-        path = tracker.download(run_id, "predictions.npz", Path(tmp))
-        with np.load(path) as saved:
-            out = []
-            for key in fold.test:
-                name = f"{key[0]}/{samples[key].stem}"
-                if name not in saved:
-                    raise RuntimeError(f"run {run_id} has no saved prediction for {name}")
-                out.append(saved[name].astype(np.float32))
-    return out
-
-
 def overlay_fold(cfg, tracker, fold: Fold, samples: dict, sources: dict[str, str]) -> FoldResult:
     """Late overlay on one fold from the single-modality fold runs' saved predictions."""
     from .models import overlay
@@ -360,18 +269,6 @@ def overlay_sources(cfg, tracker, overrides, progress, roots) -> tuple[dict[str,
     return found, float(np.mean(val_losses))
 
 
-def weight_tags(weights: dict) -> dict[str, str]:
-    """Which checkpoint each stream source started from, and its content digest."""
-    from .provenance import file_digest
-
-    tags = {}
-    for source, path in weights.items():
-        if path and Path(path).is_file():  # a missing file is the model's error to name
-            tags[f"weights.{source}"] = str(path)
-            tags[f"weights_digest.{source}"] = file_digest(Path(path))
-    return tags
-
-
 def show_plan(cfg: DictConfig, root, folds) -> None:
     print(
         f"approach fusion={cfg.fusion.name} modality={cfg.modality.name} model={cfg.model.name}"
@@ -393,7 +290,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
     tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
     chash = config_hash(cfg)
-    name = describe(cfg)
+    name = approach_name(cfg)
     weights = {} if cfg.fusion.name == "late_overlay" else start_weights(cfg)
     root, folds, samples = load(cfg)
     roots = input_roots(cfg, root)
@@ -431,7 +328,8 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         sources, overlay_val = {}, None
         if cfg.fusion.name == "late_overlay":
             sources, overlay_val = overlay_sources(cfg, tracker, overrides, progress, roots)
-        results, started = [], time.monotonic()
+        done: dict[str, FoldResult] = {}
+        todo, started = [], time.monotonic()
         for k, fold in enumerate(folds, 1):
             fold_tags = tags | {
                 "level": "fold",
@@ -444,9 +342,35 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
             desc = f"{name} fold {k}/{len(folds)} {fold.name}"
             kept = tracker.finished_run(fold_tags["resume_key"], run_id) if reopen else None
             if kept is not None:
-                results.append(kept_fold(tracker, kept, fold))
+                done[fold.name] = kept_fold(tracker, kept, fold)
                 print(f"{desc}: kept, finished before as run {kept.info.run_id}", flush=True)
-                continue
+            else:
+                todo.append((fold, fold_tags, desc))
+
+        def finished(result: FoldResult, desc: str) -> None:
+            done[result.fold.name] = result
+            f1 = result.points["max_f1"]["f1"]
+            left = eta(time.monotonic() - started, len(done), len(folds))
+            print(f"{desc}: max F1 {100 * f1:.1f}% (job ETA {left})", flush=True)
+
+        if len(todo) > 1 and cfg.fusion.name != "late_overlay" and stacks_folds(cfg):
+            # The folds' runs open together and train as one stacked net.
+            with ExitStack() as runs:
+                ids = []
+                for fold, fold_tags, _ in todo:
+                    fold_name = f"{name}/{fold.name}"
+                    ids.append(runs.enter_context(tracker.run(fold_name, fold_tags, run_id)))
+                    tracker.log_params(ids[-1], fold_params(fold))
+                    log_fold_inputs(tracker, ids[-1], cfg, fold, digest, root)
+                live = [tracker.live_losses(i) for i in ids]
+                stacked = run_folds_stacked(
+                    cfg, [f for f, _, _ in todo], samples, progress, f"{name} folds", live
+                )
+                for fold_run, result, (_, _, desc) in zip(ids, stacked, todo, strict=True):
+                    log_fold(tracker, fold_run, result, samples)
+                    finished(result, desc)
+            todo = []
+        for fold, fold_tags, desc in todo:
             with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:
                 tracker.log_params(fold_run, fold_params(fold))
                 log_fold_inputs(tracker, fold_run, cfg, fold, digest, root)
@@ -460,10 +384,8 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
                         cfg, fold, samples, progress=progress, desc=desc, on_validate=live
                     )
                 log_fold(tracker, fold_run, result, samples)
-            results.append(result)
-            f1 = result.points["max_f1"]["f1"]
-            left = eta(time.monotonic() - started, k, len(folds))
-            print(f"{desc}: max F1 {100 * f1:.1f}% (job ETA {left})", flush=True)
+            finished(result, desc)
+        results = [done[f.name] for f in folds]
         mean = average([r.curves for r in results])
         outcome.points = operating_points(mean)
         values = point_metrics(outcome.points)

@@ -65,9 +65,9 @@ def show(jobs: list[list[str]]) -> None:
 
 def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | None, str]:
     """(lines to print, estimated seconds or None, 'run' | 'skip')."""
-    from .experiment import describe
+    from .config import approach_name
 
-    name = describe(cfg)
+    name = approach_name(cfg)
     done = finished(cfg)
     if done:
         return [f"{name}: already finished as run {done} (resume=false reruns it)"], 0.0, "skip"
@@ -79,7 +79,7 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
         lines.append(f"{name}: trains nothing, combines the fusion=none nets of its floors")
         for modality in ("rgb", cfg.modality.name):
             single = single_modality(cfg, modality)
-            key = describe(single)
+            key = approach_name(single)
             if key in planned:
                 continue
             planned.add(key)
@@ -139,10 +139,11 @@ def seconds_per_iteration(cfg: DictConfig) -> float | None:
     """Measured on this host for this approach and profile (the store's finished fold runs),
     else the committed measurement (`MEASURED`), else None."""
     # read-only; never creates a store
+    from .config import approach_name
     from .sqlite_reader import read_store
     from .store import tracking_uri
 
-    approach = "tripnet" if cfg.model.name == "tripnet" else cfg.fusion.name
+    approach = approach_name(cfg).partition("-")[0]  # tripnet or the fusion
     args = (cfg.profile.name, platform.node(), cfg.model.name, cfg.fusion.name, cfg.modality.name)
     try:
         rows = read_store(tracking_uri(cfg), SECONDS_SQL, args)

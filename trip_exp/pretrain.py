@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from .config import PROJECT_ROOT, check_command_line, run_app
+from .config import PROJECT_ROOT, check_command_line, check_launcher, run_app
 from .data import twin
 from .data.dataset import Sample, network_input
 from .data.hha import encode_variants, fill_depth, kinect2_matrix
@@ -159,8 +159,8 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "modality": modality,
         "pretrain": OmegaConf.to_container(p.pretrain, resolve=True),
         "render": [int(p.twin.height), int(p.twin.width)],
-        "input": [int(p.input.height), int(p.input.width)],
-        "normalise": str(p.normalise),
+        "input": [int(cfg.data.input.height), int(cfg.data.input.width)],
+        "normalise": str(cfg.data.normalise),
         "width": float(cfg.model.width),
         "dropout": float(cfg.model.dropout),
         "classes": list(CLASSES),
@@ -191,6 +191,7 @@ def _train_cfg(cfg: DictConfig) -> DictConfig:
                 "val_every": int(p.val_every),
                 "device": cfg.train.device,
                 "amp": bool(cfg.train.amp),
+                "channels_last": bool(cfg.train.channels_last),
             },
             "optimiser": {
                 "name": "adam",
@@ -228,7 +229,7 @@ def mean_iou(model, samples: list[Sample], train_cfg: DictConfig) -> tuple[float
 
 
 def experiment_name(cfg: DictConfig) -> str:
-    return cfg.tracking.get("experiment") or f"trip_exp-pretrain-{cfg.profile.name}"
+    return str(cfg.tracking.experiment)  # conf/pretrain.yaml: trip_exp-pretrain-<profile>
 
 
 def check(cfg: DictConfig, modality: str) -> None:
@@ -263,14 +264,14 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     p, s = cfg.profile.pretrain, spec(cfg, modality)
     seed = int(p.seed)
     h, w = int(cfg.profile.twin.height), int(cfg.profile.twin.width)
-    size = (int(cfg.profile.input.height), int(cfg.profile.input.width))
+    size = (int(cfg.data.input.height), int(cfg.data.input.width))
     print(f"pretraining the {modality} net ({cfg.profile.name} profile)", flush=True)
     rooms = render_rooms(seed, int(p.rooms.train), int(p.rooms.frames), h, w, show=progress)
     val_rooms = render_rooms(
         seed, int(p.rooms.val), int(p.rooms.val_frames), h, w, int(p.rooms.train), progress
     )
-    train_set = samples_of(rooms, modality, size, cfg.profile.normalise)
-    val_set = samples_of(val_rooms, modality, size, cfg.profile.normalise)
+    train_set = samples_of(rooms, modality, size, cfg.data.normalise)
+    val_set = samples_of(val_rooms, modality, size, cfg.data.normalise)
     torch.manual_seed(seed)
     channels = 1 if modality == "d" else 3
     width, dropout = float(cfg.model.width), float(cfg.model.dropout)
@@ -412,6 +413,7 @@ def _main() -> None:
             exit_killed(err)
 
     try:
+        check_launcher(sys.argv[1:])
         check_command_line(sys.argv[1:], "pretrain")
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -25,7 +25,6 @@ UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
 # data set's content digest).
 UNHASHED_DATA = ("cache_dir",)
-UNHASHED_PROFILE = ("system_metrics",)  # what is tracked, not what is computed
 
 
 # --- provenance ------------------------------------------------------------------------------
@@ -39,8 +38,6 @@ def hashed_config(cfg: DictConfig) -> dict:
         data.get("train", {}).pop(key, None)
     for key in UNHASHED_DATA:
         data.get("data", {}).pop(key, None)
-    for key in UNHASHED_PROFILE:
-        data.get("profile", {}).pop(key, None)
     return data
 
 
@@ -54,6 +51,8 @@ def config_hash(cfg: DictConfig) -> str:
 RESULT_CODE = (
     "trip_exp/experiment.py",
     "trip_exp/train.py",
+    "trip_exp/stacked.py",
+    "trip_exp/fold_runs.py",
     "trip_exp/metrics.py",
     "trip_exp/data/__init__.py",
     "trip_exp/data/layout.py",
@@ -260,8 +259,11 @@ def process_tags() -> dict[str, str]:
 
 
 def _user() -> str:
+    """The server login when there is one (who the run belongs to there), else the OS user."""
     import getpass
 
+    if login := os.environ.get("MLFLOW_TRACKING_USERNAME"):
+        return login
     try:
         return getpass.getuser()
     except (KeyError, OSError):  # no passwd entry (some containers)

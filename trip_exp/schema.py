@@ -75,6 +75,12 @@ class OnBadFrame(StrEnum):
     skip = "skip"
 
 
+class Stack(StrEnum):  # train.stack: the folds of an approach in one computation or not
+    auto = "auto"  # on CUDA; off on CPU, where it measured no faster (benchmarks/train.py)
+    folds = "folds"
+    off = "off"
+
+
 class Grid(StrEnum):
     paper = "paper"
     default = "default"
@@ -135,6 +141,20 @@ class TripNetConfig(FCNConfig):
 
 # --- data, folds -------------------------------------------------------------------------
 @dataclass
+class Size:
+    height: int = MISSING
+    width: int = MISSING
+
+
+@dataclass
+class NetInput:
+    """How frames reach the nets, for the pretraining (which has no data group)."""
+
+    input: Size = field(default_factory=Size)
+    normalise: Normalise = MISSING
+
+
+@dataclass
 class DataBase:
     name: str = MISSING
     root: str | None = None
@@ -143,6 +163,8 @@ class DataBase:
     hha_folder: str = "HHA_2"
     hha_root: str | None = None
     on_bad_frame: OnBadFrame = OnBadFrame.error
+    input: Size = field(default_factory=Size)  # set by the profile
+    normalise: Normalise = MISSING  # set by the profile
 
 
 @dataclass
@@ -199,12 +221,6 @@ class CaffeSGD(OptimiserBase):
 
 # --- profile, tracking, train, the app ---------------------------------------------------
 @dataclass
-class Size:
-    height: int = MISSING
-    width: int = MISSING
-
-
-@dataclass
 class TwinSize(Size):
     frames: list[int] = MISSING  # per floor: ground, 2nd, 4th, 7th
 
@@ -228,20 +244,19 @@ class PretrainSettings:
 
 @dataclass
 class ProfileConfig:
+    """The profile's own facts; the sizes it gives the groups are set in them (model.width,
+    data.input, data.normalise, tracking.system_metrics, train.*)."""
+
     name: str = MISSING
-    width: float = MISSING
-    normalise: Normalise = MISSING
-    input: Size = field(default_factory=Size)
-    twin: TwinSize = field(default_factory=TwinSize)
+    twin: TwinSize = field(default_factory=TwinSize)  # the twin the profile renders
     pretrain: PretrainSettings = field(default_factory=PretrainSettings)
-    system_metrics: bool = False  # the tracking default of this profile
 
 
 @dataclass
 class TrackingConfig:
     name: str = MISSING
     uri: str | None = None
-    experiment: str | None = None
+    experiment: str = MISSING  # conf/tracking: trip_exp-<profile>-<data>
     timeout_s: float = 60
     system_metrics: bool = False  # CPU, memory, GPU use of each approach run (MLflow)
 
@@ -253,6 +268,8 @@ class TrainConfig:
     device: str = "auto"  # auto | cpu | cuda | cuda:<n>
     amp: bool = False
     threads: int | None = None
+    channels_last: bool = True
+    stack: Stack = Stack.auto
 
 
 @dataclass
@@ -277,6 +294,7 @@ class ExperimentConfig:
 
 @dataclass
 class PretrainConfig:
+    data: NetInput = field(default_factory=NetInput)
     modality: ModalityConfig = field(default_factory=ModalityConfig)
     model: Any = MISSING
     optimiser: Any = MISSING

@@ -136,7 +136,7 @@ def client_for(uri: str):
 
 
 def experiment_name(cfg: DictConfig) -> str:
-    return cfg.tracking.get("experiment") or f"trip_exp-{cfg.profile.name}-{cfg.data.name}"
+    return str(cfg.tracking.experiment)  # conf/tracking: trip_exp-<profile>-<data> by default
 
 
 @contextmanager

@@ -37,6 +37,18 @@ from .store import (
 # --- runs ------------------------------------------------------------------------------------
 
 
+def finished_run(client, experiment_id: str, key: str, parent: str | None = None):
+    """The newest FINISHED run with this resume key: an approach run, or the fold run under
+    `parent` (`sqlite_reader.finished_approach` is the same query, read-only)."""
+    filt = f"tags.resume_key = '{key}' and attributes.status = 'FINISHED'"
+    filt += f" and tags.`mlflow.parentRunId` = '{parent}'" if parent else ""
+    runs = client.search_runs(
+        [experiment_id], filt, max_results=10, order_by=["attributes.start_time DESC"]
+    )
+    found = [r for r in runs if parent or "mlflow.parentRunId" not in r.data.tags]
+    return found[0] if found else None
+
+
 class Tracker:
     """One client on one experiment; creates runs and logs to them. Opening it ends the
     experiment's runs whose process is gone (`close_dead_runs`)."""
@@ -48,14 +60,7 @@ class Tracker:
         close_dead_runs(uri, experiment)
 
     def finished_run(self, key: str, parent: str | None = None):
-        """The newest FINISHED run with this resume key (under `parent` when given)."""
-        filt = f"tags.resume_key = '{key}' and attributes.status = 'FINISHED'"
-        filt += f" and tags.`mlflow.parentRunId` = '{parent}'" if parent else ""
-        runs = self.client.search_runs(
-            [self.experiment_id], filt, max_results=1, order_by=["attributes.start_time DESC"]
-        )
-        found = [r for r in runs if parent or "mlflow.parentRunId" not in r.data.tags]
-        return found[0] if found else None
+        return finished_run(self.client, self.experiment_id, key, parent)
 
     def unfinished_run(self, key: str):
         """The newest approach run with this resume key that ended KILLED or FAILED (a job
@@ -255,18 +260,15 @@ def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | 
     try:
         return finished_approach(uri, name, key)
     except LookupError:  # not a local sqlite store, or one this reader does not understand
-        if not create:
-            if uri.startswith("sqlite:///"):
-                return None  # no store yet: nothing finished
-            exp = client_for(uri).get_experiment_by_name(name)
-            if exp is None:
-                return None
-            filt = f"tags.resume_key = '{key}' and attributes.status = 'FINISHED'"
-            runs = client_for(uri).search_runs([exp.experiment_id], filt, max_results=10)
-            runs = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
-            return (runs[0].info.run_id, runs[0].info.run_name) if runs else None
+        pass
+    if create:
         run = Tracker(uri, name).finished_run(key)
-        return None if run is None else (run.info.run_id, run.info.run_name)
+    elif uri.startswith("sqlite:///"):
+        return None  # no store yet: nothing finished
+    else:
+        exp = client_for(uri).get_experiment_by_name(name)
+        run = None if exp is None else finished_run(client_for(uri), exp.experiment_id, key)
+    return None if run is None else (run.info.run_id, run.info.run_name)
 
 
 @contextmanager

@@ -97,8 +97,17 @@ def make_optimiser(model: nn.Module, opt: DictConfig, pixels: int) -> torch.opti
     raise ValueError(f"unknown optimiser {opt.name!r}; choose sgd_caffe or adam")
 
 
-def forward(model: nn.Module, sample: Sample, device: torch.device) -> torch.Tensor:
-    inputs = [x.unsqueeze(0).to(device, non_blocking=True) for x in sample.inputs]
+def memory_format(cfg: DictConfig) -> torch.memory_format:
+    """`train.channels_last`: NHWC activations, measured 1.3-1.5x faster per step on CPU for
+    these thin nets (benchmarks/train.py); the numbers differ from NCHW's by float rounding."""
+    return torch.channels_last if cfg.train.get("channels_last") else torch.contiguous_format
+
+
+def forward(model: nn.Module, sample: Sample, device, fmt=torch.contiguous_format):
+    inputs = [
+        x.unsqueeze(0).to(device, non_blocking=True).contiguous(memory_format=fmt)
+        for x in sample.inputs
+    ]
     return model(*inputs)
 
 
@@ -117,13 +126,15 @@ class TrainResult:
     iterations: int = 0
 
 
-def validate(model, samples: Sequence[Sample], reduction: str, device, amp: bool) -> float:
+def validate(
+    model, samples: Sequence[Sample], reduction: str, device, amp: bool, fmt=torch.contiguous_format
+) -> float:
     """Mean over frames of each frame's loss, in eval mode (no dropout)."""
     model.eval()
     total = 0.0
     with torch.no_grad(), autocast(device, amp):
         for s in samples:
-            total += float(frame_loss(forward(model, s, device), s, reduction, device))
+            total += float(frame_loss(forward(model, s, device, fmt), s, reduction, device))
     model.train()
     return total / max(1, len(samples))
 
@@ -159,8 +170,8 @@ def train(
         raise ValueError("the model has nothing to train")
     if not train_set:
         raise ValueError("no training frames")
-    device = resolve_device(cfg.train.device)
-    model.to(device).train()
+    device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
+    model.to(device, memory_format=fmt).train()
     opt_cfg = cfg.optimiser
     pixels = int(train_set[0].target.numel())
     optimiser = make_optimiser(model, opt_cfg, pixels)
@@ -177,7 +188,7 @@ def train(
             queue = torch.randperm(len(train_set), generator=order).tolist()
         sample = train_set[queue.pop()]
         with autocast(device, amp):
-            loss = frame_loss(forward(model, sample, device), sample, reduction, device)
+            loss = frame_loss(forward(model, sample, device, fmt), sample, reduction, device)
         value = float(loss.detach())
         _check(value, it, "training")
         optimiser.zero_grad(set_to_none=True)
@@ -186,7 +197,7 @@ def train(
         result.train_history.append((it, value))
         if it % val_every == 0 or it == iterations:
             if val_set:
-                val = validate(model, val_set, reduction, device, amp)
+                val = validate(model, val_set, reduction, device, amp, fmt)
                 _check(val, it, "validation")
             else:
                 val = value
@@ -212,12 +223,12 @@ def predict(
     model: nn.Module, samples: Sequence[Sample], cfg: DictConfig, progress: bool = False
 ) -> list[np.ndarray]:
     """Trip probabilities (float32, the frame's own size) for each sample, in eval mode."""
-    device = resolve_device(cfg.train.device)
-    model.to(device).eval()
+    device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
+    model.to(device, memory_format=fmt).eval()
     out = []
     with torch.no_grad(), autocast(device, bool(cfg.train.amp)):
         for s in progress_bar(samples, desc="predict", show=progress, leave=False):
-            prob = trip_probability(forward(model, s, device))[0].cpu().numpy()
+            prob = trip_probability(forward(model, s, device, fmt))[0].cpu().numpy()
             h, w = s.shape
             if prob.shape != (h, w):
                 prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)

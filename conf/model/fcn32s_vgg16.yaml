@@ -1,10 +1,9 @@
 # VGG16 FCN-32s (Long et al.), the paper's net for every approach. width 1 = the paper's
-# channel counts (134M parameters); the profile scales it down for CPU runs.
+# channel counts (134M parameters); the profile sets `width` (scaled down for CPU runs).
 defaults:
   - /schema_model_fcn32s_vgg16@_here_
   - _self_
 name: fcn32s_vgg16
-width: ${profile.width}
 dropout: 0.5
 # How the streams start: weights (the files below), twin (the twin-pretrained nets of the
 # profile, made on first use: python -m trip_exp.pretrain) or msra (noise, which the paper

@@ -9,7 +9,6 @@ defaults:
   - override /modality: rgb
 model:
   name: tripnet
-  width: ${profile.width}
   dropout: 0.5
   region: 0.25   # region side as a fraction of the image height
   overlap: 0.5   # between neighbouring regions

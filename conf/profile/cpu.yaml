@@ -5,9 +5,6 @@ defaults:
   - override /optimiser: adam
 profile:
   name: cpu
-  width: 0.0625   # model.width: channel scale of the nets
-  normalise: unit    # every modality at std ~1, as the twin-pretrained nets saw it
-  input: {height: 135, width: 240}
   twin: {height: 270, width: 480, frames: [30, 32, 40, 16]}
   # The twin-pretrained nets (python -m trip_exp.pretrain), the stand-in for NYUDv2's.
   pretrain:
@@ -16,11 +13,16 @@ profile:
     iterations: 3000
     val_every: 250
     lr: 1.0e-3
-  system_metrics: false   # tracking.system_metrics: sample CPU, memory and GPU use
 model:
+  width: 0.0625   # channel scale of the nets (1 = the paper's)
   init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise
   depth_from: d    # depth streams from the twin's depth net (from its HHA net they stay near
                    # the everything-is-trip predictor; see README); hha: the authors' rule
+data:
+  input: {height: 135, width: 240}   # the size frames reach the nets at
+  normalise: unit   # every modality at std ~1, as the twin-pretrained nets saw it
+tracking:
+  system_metrics: false   # sample CPU, memory and GPU use of each approach run
 train:
   iterations: 600   # fine-tuning: at 300 the best snapshots of early RGB-HHA and mid RGB-D
                     # fell at the end (measured; README); the best-validation snapshot is kept

@@ -5,9 +5,6 @@ defaults:
   - override /optimiser: sgd_caffe
 profile:
   name: paper
-  width: 1.0   # model.width: channel scale of the nets
-  normalise: caffe   # Caffe NYUDv2 preprocessing, as the NYUDv2 weights expect
-  input: {height: 540, width: 960}
   twin: {height: 540, width: 960, frames: [30, 32, 40, 16]}
   # Only for `model.init=twin` (a full-width twin-pretrained net; hours on a GPU).
   pretrain:
@@ -16,9 +13,14 @@ profile:
     iterations: 20000
     val_every: 1000
     lr: 1.0e-4
-  system_metrics: true   # tracking.system_metrics: sample CPU, memory and GPU use
 model:
+  width: 1.0   # channel scale of the nets (1 = the paper's)
   init: weights   # the NYUDv2 files in model.weights.*
+data:
+  input: {height: 540, width: 960}   # the size frames reach the nets at
+  normalise: caffe   # Caffe NYUDv2 preprocessing, as the NYUDv2 weights expect
+tracking:
+  system_metrics: true   # sample CPU, memory and GPU use of each approach run
 train:
   iterations: 5000
   val_every: 50

@@ -1,6 +1,8 @@
-# A shared MLflow server, e.g. `mlflow server --host 127.0.0.1 --port 5000` (see README).
+# A shared MLflow server: `scripts/mlflow_server.sh start` (PostgreSQL store, artifacts served
+# through it, basic auth; README, "Scale-out"). Log in with MLFLOW_TRACKING_USERNAME and
+# MLFLOW_TRACKING_PASSWORD; runs are tagged with that login as their user.
 name: server
 uri: http://127.0.0.1:5000
-experiment: null   # null: trip_exp-<profile>-<data>
+experiment: trip_exp-${profile.name}-${data.name}
 timeout_s: 60      # an unreachable server: give up after this long (all retries), naming it
-system_metrics: ${profile.system_metrics}   # CPU, memory and GPU use, every 10 s (on for profile=paper)
+system_metrics: false   # CPU, memory and GPU use, every 10 s (profile=paper turns it on)

@@ -21,7 +21,7 @@ from ..errors import USER_EXIT, UserError
 from ..progress import bar as progress_bar
 from .hha import write_hha
 from .layout import DataError, discover, iter_frames
-from .twin import DEFAULT_FRAMES, DEPTH_UNIT_M, TwinSpec, generate
+from .twin import DEFAULT_FRAMES, DEPTH_UNIT_M, PAPER_FLOOR_LIMIT_M, TwinSpec, generate
 
 
 def sequence_stats(root: Path, depth_unit_m: float, on_bad_frame: str) -> list[dict]:
@@ -96,7 +96,8 @@ def _frames(text: str) -> tuple[int, ...]:
 
 
 def _synth(args) -> None:
-    twin = {"height": 540, "width": 960, "frames": DEFAULT_FRAMES}
+    default = TwinSpec()
+    twin = {"height": default.height, "width": default.width, "frames": default.frames}
     if args.profile:
         path = CONF_DIR / "profile" / f"{args.profile}.yaml"
         if not path.is_file():
@@ -172,9 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("synth", help="write the synthetic twin in the real layout")
     p.add_argument("--out", required=True)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--height", type=int, help="default 540, or the profile's")
-    p.add_argument("--width", type=int, help="default 960, or the profile's")
-    p.add_argument("--frames", type=_frames, help="frames per floor (default 30,32,40,16)")
+    p.add_argument("--height", type=int, help=f"default {TwinSpec.height}, or the profile's")
+    p.add_argument("--width", type=int, help=f"default {TwinSpec.width}, or the profile's")
+    frames = ",".join(map(str, DEFAULT_FRAMES))
+    p.add_argument("--frames", type=_frames, help=f"frames per floor (default {frames})")
     p.add_argument("--profile", help="take height, width and frames from conf/profile/NAME.yaml")
     p.add_argument("--preview", action="store_true", help="write a contact sheet per floor")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
@@ -187,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         "--floor-limit",
         type=float,
         default=None,
-        help="metres below the camera the floor may be at most (the paper: 1.9)",
+        help=f"metres below the camera the floor may be at most (the paper: {PAPER_FLOOR_LIMIT_M})",
     )
     p.add_argument(
         "--camera",

@@ -1,7 +1,7 @@
 """Frames as network inputs: each modality preprocessed as its pre-trained nets saw it,
 resized to the profile's input size, held in memory for a whole approach.
 
-Two normalisations (`profile.normalise`):
+Two normalisations (`data.normalise`, set by the profile):
 - ``caffe``: the Caffe NYUDv2 FCN nets' preprocessing (docs/facts.md §4), for the paper profile and
   its NYUDv2 weights. colour: BGR, 0..255 minus the NYUDv2 colour mean; hha: the PNG's
   channels reversed (angle, height, disparity, as Caffe's loader reads them) minus the HHA
@@ -62,7 +62,7 @@ def network_input(modality: str, image: np.ndarray, size, normalise: str = "caff
     """One stream's input, float32 C x h x w. ``image``: colour RGB uint8, HHA RGB uint8
     (disparity, height, angle, as read from the PNG) or depth in metres (0 = no reading)."""
     if normalise not in NORMALISATIONS:
-        raise ValueError(f"profile.normalise must be one of {NORMALISATIONS}, not {normalise!r}")
+        raise ValueError(f"data.normalise must be one of {NORMALISATIONS}, not {normalise!r}")
     if modality == "rgb":
         x = _resize(image, size)[..., ::-1].astype(np.float32) - COLOUR_MEAN_BGR
     elif modality == "hha":

@@ -67,9 +67,7 @@ def build_model(cfg: DictConfig) -> nn.Module:
     m, fusion, modality = cfg.model, cfg.fusion, cfg.modality.name
     width, dropout = float(m.width), float(m.dropout)
     channels = int(cfg.modality.channels)
-    if m.name == "tripnet":
-        if fusion.name != "none":
-            raise ValueError("model=tripnet is a single-stream net: use it with fusion=none")
+    if m.name == "tripnet":  # config.check_approach: always fusion=none modality=rgb
         return TripNet(channels, width, dropout, m.region, m.overlap, m.crop)
     if fusion.name == "none":
         net = FCN32s(channels, width, dropout, source="rgb" if modality == "rgb" else "hha")

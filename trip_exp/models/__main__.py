@@ -23,7 +23,7 @@ def summary(cfg: DictConfig, size: tuple[int, int] | None = None) -> dict:
     check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
     torch.manual_seed(int(cfg.seed))
     net = build_model(cfg).eval()
-    h, w = size or (int(cfg.profile.input.height), int(cfg.profile.input.width))
+    h, w = size or (int(cfg.data.input.height), int(cfg.data.input.width))
     channels = input_channels(cfg)
     inputs = [torch.zeros(1, c, h, w) for c in channels]
     if isinstance(net, LateOverlay):

@@ -1,0 +1,202 @@
+"""Training throughput: seconds per net-iteration of the plain loop (NCHW, as before
+`train.channels_last`), the plain loop with channels-last, and K nets stacked in one step
+(`train.stack=folds`), side by side, at the cpu and paper profiles; with the achieved GFLOP/s,
+the machine's measured fp32 matmul peak and each arrangement's peak memory.
+
+    python benchmarks/train.py                 # cpu profile (about 3 minutes on 2 cores)
+    python benchmarks/train.py --paper         # and the paper profile (a few minutes more)
+
+Every figure runs `trip_exp.train.train` / `trip_exp.stacked.train_stacked` themselves on
+frames of the profile's input size, in a fresh process each (so peak memory is its own).
+"2 jobs x 1 thread" is how `dvc repro` runs on 2 cores: two processes side by side, their
+throughputs added.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import torch
+
+PROFILES = {  # width, input (height, width), iterations measured, stacked nets
+    "cpu": (0.0625, (135, 240), 60, 4),
+    "paper": (1.0, (540, 960), 3, 2),
+}
+
+
+def samples(n: int, size, seed: int = 0):
+    from trip_exp.data.dataset import Sample
+
+    g = torch.Generator().manual_seed(seed)
+    out = []
+    for i in range(n):
+        target = (torch.rand(size, generator=g) > 0.9).long()
+        out.append(
+            Sample(
+                ("seq", str(i)),
+                f"f{i}",
+                [torch.randn(3, *size, generator=g)],
+                target,
+                target.numpy().astype("uint8"),
+                [],
+                None,
+            )
+        )
+    return out
+
+
+def config(profile: str, channels_last: bool, iterations: int, device: str):
+    from omegaconf import OmegaConf
+
+    width, _, _, _ = PROFILES[profile]
+    return OmegaConf.create(
+        {
+            "fusion": {"name": "none"},
+            "modality": {"name": "rgb", "channels": 3},
+            "model": {"name": "fcn32s_vgg16", "width": width, "dropout": 0.5, "init": "msra"},
+            "optimiser": {
+                "name": "adam",
+                "lr": 1e-4,
+                "betas": [0.9, 0.999],
+                "weight_decay": 5e-4,
+                "bias_lr_mult": 2,
+                "final_lr_mult": 5,
+                "first_lr_mult": 4,
+                "shared_lr_mult": 2,
+                "loss": "sum",
+            },
+            "train": {
+                "iterations": iterations,
+                "val_every": iterations,
+                "device": device,
+                "amp": device.startswith("cuda"),
+                "channels_last": channels_last,
+            },
+        }
+    )
+
+
+def flops_per_step(profile: str) -> float:
+    """FLOPs of one training step of one net (forward and backward), counted by torch."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from trip_exp.models import build_model
+
+    cfg = config(profile, False, 1, "cpu")
+    net = build_model(cfg)
+    x = torch.randn(1, 3, *PROFILES[profile][1])
+    with FlopCounterMode(display=False) as counter:
+        net(x).sum().backward()
+    return float(counter.get_total_flops())
+
+
+def worker(profile: str, mode: str, threads: int, device: str) -> dict:
+    from trip_exp.models import build_model
+    from trip_exp.stacked import train_stacked
+    from trip_exp.train import train
+
+    torch.set_num_threads(threads)
+    _, size, iterations, k = PROFILES[profile]
+    frames = samples(8, size)
+    nets = k if mode == "stacked" else 1
+    cfg = config(profile, mode == "channels_last", iterations, device)
+    warm = config(profile, mode == "channels_last", 2, device)
+    torch.manual_seed(0)
+    models = [build_model(cfg) for _ in range(nets)]
+    if mode == "stacked":
+        train_stacked(models, [frames] * k, [[]] * k, [warm] * k, range(k), progress=False)
+        start = time.perf_counter()
+        train_stacked(models, [frames] * k, [[]] * k, [cfg] * k, range(k), progress=False)
+    else:
+        train(models[0], frames, [], warm, 0, progress=False)
+        start = time.perf_counter()
+        train(models[0], frames, [], cfg, 0, progress=False)
+    seconds = (time.perf_counter() - start) / (iterations * nets)
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    if device.startswith("cuda"):
+        peak_mb = torch.cuda.max_memory_allocated() / 2**20
+    return {"seconds": seconds, "peak_mb": peak_mb}
+
+
+def run_workers(profile: str, mode: str, threads: int, jobs: int, device: str) -> dict:
+    cmd = [sys.executable, __file__, "--worker", profile, mode, str(threads), device]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(jobs)]
+    results = []
+    for p in procs:
+        out, _ = p.communicate()
+        if p.returncode:
+            raise SystemExit(f"worker {mode} failed")
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    rate = sum(1 / r["seconds"] for r in results)  # net-iterations per second, all jobs
+    return {"rate": rate, "peak_mb": max(r["peak_mb"] for r in results)}
+
+
+def matmul_peak(threads: int, n: int = 2048) -> float:
+    torch.set_num_threads(threads)
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    for _ in range(3):
+        a @ b
+    start, reps = time.perf_counter(), 10
+    for _ in range(reps):
+        a @ b
+    return 2 * n**3 * reps / (time.perf_counter() - start) / 1e9
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--paper", action="store_true", help="also the paper profile")
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--worker", nargs=4, help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.worker:
+        profile, mode, threads, device = args.worker
+        print(json.dumps(worker(profile, mode, int(threads), device)))
+        return
+    cores = os.cpu_count() or 1
+    name = torch.cuda.get_device_name() if args.device.startswith("cuda") else f"{cores} cores"
+    print(f"device: {args.device} ({name}), torch {torch.__version__}")
+    peaks = {t: matmul_peak(t) for t in sorted({1, min(2, cores)})}
+    print(
+        "fp32 matmul peak: "
+        + ", ".join(f"{v:.0f} GFLOP/s on {t} thread(s)" for t, v in peaks.items())
+    )
+    arrangements = [(1, 1), (2, 1), (1, 2)] if args.device == "cpu" else [(1, 1)]
+    for profile in ["cpu", "paper"] if args.paper else ["cpu"]:
+        flops = flops_per_step(profile)
+        width, size, iterations, k = PROFILES[profile]
+        print(
+            f"\nprofile {profile}: width {width}, input {size[0]} x {size[1]}, "
+            f"{flops / 1e9:.2f} GFLOP per net-iteration, {iterations} iterations timed"
+        )
+        print(
+            f"{'arrangement':<22} {'mode':<16} {'s/net-it':>9} {'net-it/s':>9} "
+            f"{'GFLOP/s':>8} {'% peak':>7} {'vs plain':>9} {'peak MB':>8}"
+        )
+        rows = [(j, t) for j, t in arrangements if profile == "cpu" or j == 1]
+        if profile == "paper" and args.device == "cpu":
+            rows = [(1, min(2, cores))]
+        for jobs, threads in rows:
+            base = None
+            for mode in ("plain", "channels_last", "stacked"):
+                r = run_workers(profile, mode, threads, jobs, args.device)
+                base = base or r["rate"]
+                gflops = r["rate"] * flops / 1e9
+                peak = peaks[min(jobs * threads, max(peaks))]
+                label = f"{jobs} job(s) x {threads} thr"
+                shown = f"stacked K={k}" if mode == "stacked" else mode
+                print(
+                    f"{label:<22} {shown:<16} {1 / r['rate']:>9.4f} {r['rate']:>9.2f} "
+                    f"{gflops:>8.2f} {100 * gflops / peak:>6.1f}% {r['rate'] / base:>8.2f}x "
+                    f"{r['peak_mb']:>8.0f}",
+                    flush=True,
+                )
+
+
+if __name__ == "__main__":
+    main()
