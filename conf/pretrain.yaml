@@ -1,4 +1,4 @@
-# python -m trip_exp.pretrain: the twin-pretrained FCN-32s of one modality (rgb or hha), the
+# python -m trip_exp.pretrain: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
 # CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
 defaults:
   - schema_pretrain

@@ -116,6 +116,11 @@ def test_fusion_with_rgb_is_refused(fusion):
         (["folds.val_fraction=1.5"], "error: folds.val_fraction must be a number >= 0 and <= 0.9"),
         (["train.device=3"], "error: train.device must be auto, cpu, cuda or cuda:<n>"),
         (["fusion.nme=early"], "error: fusion.nme: Key 'nme' not in 'FusionBase'"),
+        (
+            ["profile.width=0.1"],  # the profile's old keys say where they moved
+            "error: profile.width: Key 'width' not in 'ProfileConfig' "
+            "(profile.width is now model.width)",
+        ),
         # A bad value anywhere in a sweep stops it before its first job (basic launcher).
         (["-m", "train.iterations=5,abc"], "error: train.iterations: Value 'abc' of type"),
         (["-m", "train.iterations=5,0"], "error: train.iterations must be an integer >= 1, not 0"),

@@ -235,15 +235,18 @@ def test_shape_mismatch_names_the_layers(nets):
     assert "model.width=1" in str(err.value)
 
 
-def test_no_weights_configured_is_msra_said_once(caplog, monkeypatch):
+def test_what_initialise_did_is_said_once_per_process(caplog, monkeypatch, nets):
     from trip_exp.models import weights
 
-    monkeypatch.setattr(weights, "_said_msra", [])
+    monkeypatch.setattr(weights, "_said", set())
     with caplog.at_level("INFO"):
         done = initialise(FCN32s(3, WIDTH), {"rgb": None, "hha": None})
         initialise(FCN32s(3, WIDTH), {})  # a second fold: not said again
+        loaded = initialise(FCN32s(3, WIDTH), {"rgb": str(nets["rgb"])})
+        initialise(FCN32s(3, WIDTH), {"rgb": str(nets["rgb"])})  # nor the weights it loads
     assert done == ["model.weights: no checkpoint configured, random initialisation (msra)"]
     assert sum("msra" in r.message for r in caplog.records) == 1
+    assert [r.message for r in caplog.records if "layers from" in r.message] == loaded
 
 
 # Caffe's wire format, written independently of the reader under test.

@@ -122,20 +122,21 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     assert run.info.experiment_id == exp.experiment_id
     assert run.info.status == "FINISHED" and "val_miou" in run.data.metrics
     assert record["sha256"] == file_digest(out)
-    bad = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "trip_exp.pretrain",
-            "profile=smoke",
-            "profile.pretrain.iterations=0",
-            f"hydra.run.dir={tmp_path}/bad",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=PROJECT_ROOT,
-    )
-    assert bad.returncode == 2 and "profile.pretrain.iterations must be at least 1" in bad.stderr
+    # Bad values: one line before anything is rendered or trained.
+    for value, expected in (
+        ("profile.pretrain.iterations=0", "profile.pretrain.iterations must be an integer >= 1"),
+        ("model.width=-1", "model.width must be a number > 0, not -1.0"),
+        ("data.input.height=0", "data.input.height must be an integer >= 1, not 0"),
+    ):
+        bad = subprocess.run(
+            [sys.executable, "-m", "trip_exp.pretrain", "profile=smoke", value]
+            + [f"hydra.run.dir={tmp_path}/bad", f"out={tmp_path}/bad.pt"],
+            capture_output=True,
+            text=True,
+            cwd=PROJECT_ROOT,
+        )
+        assert bad.returncode == 2 and bad.stderr.startswith(f"error: {expected}"), bad.stderr
+        assert bad.stderr.count("\n") == 1 and not (tmp_path / "bad.pt").exists()
 
 
 @pytest.fixture(scope="module")

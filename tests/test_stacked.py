@@ -145,7 +145,7 @@ def test_an_approach_trains_its_folds_stacked_each_in_its_own_run(tmp_path, cach
     )
     assert sorted(f.data.tags["fold"] for f in folds) == sorted(stacked[0])
     for fold in folds:
-        assert fold.info.status == "FINISHED"
+        assert fold.info.status == "FINISHED" and fold.data.tags["stacked_folds"] == "4"
         assert {"f1", "val_loss", "train_seconds"} <= set(fold.data.metrics)
         history = client.get_metric_history(fold.info.run_id, "train_loss")
         assert [m.step for m in history] == list(range(1, int(cfg.train.iterations) + 1))

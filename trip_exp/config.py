@@ -106,6 +106,15 @@ def check_launcher(args: list[str]) -> None:
         )
 
 
+# Keys an older config had (the profile used to hold its sizes): where they are now.
+MOVED = {
+    "profile.width": "model.width",
+    "profile.input": "data.input",
+    "profile.normalise": "data.normalise",
+    "profile.system_metrics": "tracking.system_metrics",
+}
+
+
 def composition_error(err: BaseException) -> str:
     """Hydra's and OmegaConf's multi-line composition errors as one line naming the key."""
     from omegaconf.errors import OmegaConfBaseException
@@ -116,6 +125,9 @@ def composition_error(err: BaseException) -> str:
     for e in chain:
         if isinstance(e, OmegaConfBaseException) and getattr(e, "full_key", None):
             message = (getattr(e, "msg", None) or str(e)).strip().splitlines()[0]
+            moved = [(old, new) for old, new in MOVED.items() if e.full_key.startswith(old)]
+            if moved:
+                message += " ({} is now {})".format(*moved[0])
             return f"{e.full_key}: {message}"
     return " ".join(str(err).split())
 
@@ -151,9 +163,8 @@ def check_command_line(args: list[str], config_name: str = "config") -> list[lis
                     cfg = compose(config_name, overrides=one)
                     if config_name == "config":
                         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
-                        check_values(cfg)
-            if config_name == "config":
-                check_values(compose(config_name, overrides=first))
+                    CHECKS[config_name](cfg)
+            CHECKS[config_name](compose(config_name, overrides=first))
     except (HydraException, OmegaConfBaseException) as err:
         raise ConfigError(composition_error(err)) from None
     choices = [
@@ -238,3 +249,17 @@ def check_values(cfg) -> None:
         raise ConfigError(f"train.device must be auto, cpu, cuda or cuda:<n>, not {device!r}")
     if cfg.fusion.name == "mid":
         _number(cfg, "fusion.shared_dropout", 0, 0.99)
+
+
+def check_pretrain_values(cfg) -> None:
+    """`check_values` for `python -m trip_exp.pretrain`: the keys its net and frames read."""
+    for key in ("data.input.height", "data.input.width", "profile.pretrain.iterations"):
+        _number(cfg, key, 1, integer=True)
+    _number(cfg, "profile.pretrain.val_every", 1, integer=True)
+    _number(cfg, "train.threads", 1, integer=True, optional=True)
+    for key in ("model.width", "profile.pretrain.lr", "tracking.timeout_s"):
+        _number(cfg, key, 0, open_low=True)
+    _number(cfg, "model.dropout", 0, 0.99)
+
+
+CHECKS = {"config": check_values, "pretrain": check_pretrain_values}

@@ -347,18 +347,20 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
             else:
                 todo.append((fold, fold_tags, desc))
 
-        def finished(result: FoldResult, desc: str) -> None:
+        def finished(result: FoldResult, desc: str, stacked: bool = False) -> None:
             done[result.fold.name] = result
             f1 = result.points["max_f1"]["f1"]
             left = eta(time.monotonic() - started, len(done), len(folds))
-            print(f"{desc}: max F1 {100 * f1:.1f}% (job ETA {left})", flush=True)
+            when = "trained stacked with the others" if stacked else f"job ETA {left}"
+            print(f"{desc}: max F1 {100 * f1:.1f}% ({when})", flush=True)
 
         if len(todo) > 1 and cfg.fusion.name != "late_overlay" and stacks_folds(cfg):
             # The folds' runs open together and train as one stacked net.
+            together = {"stacked_folds": str(len(todo))}  # trained in one computation
             with ExitStack() as runs:
                 ids = []
                 for fold, fold_tags, _ in todo:
-                    fold_name = f"{name}/{fold.name}"
+                    fold_name, fold_tags = f"{name}/{fold.name}", fold_tags | together
                     ids.append(runs.enter_context(tracker.run(fold_name, fold_tags, run_id)))
                     tracker.log_params(ids[-1], fold_params(fold))
                     log_fold_inputs(tracker, ids[-1], cfg, fold, digest, root)
@@ -368,7 +370,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
                 )
                 for fold_run, result, (_, _, desc) in zip(ids, stacked, todo, strict=True):
                     log_fold(tracker, fold_run, result, samples)
-                    finished(result, desc)
+                    finished(result, desc, stacked=True)
             todo = []
         for fold, fold_tags, desc in todo:
             with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:

@@ -20,7 +20,7 @@ from .locking import cache_dir
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
 UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra", "grid", "grids")
-# Ditto inside `train`: the device and autocast choice do not change the experiment.
+# Ditto inside `train`: the device and the thread count do not change what is computed.
 UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
 # data set's content digest).

@@ -153,7 +153,12 @@ def train_stacked(
                 if val < result.best_val_loss:
                     result.best_val_loss, result.best_iteration = val, it
                     best[j] = copy.deepcopy(model.state_dict())
-            bar.set_postfix(loss=f"{sum(values) / k:.4g}")
+            vals = [r.val_history[-1][1] for r in results]
+            bar.set_postfix(
+                loss=f"{sum(values) / k:.4g}",
+                val=f"{sum(vals) / k:.4g}",
+                best=",".join(str(r.best_iteration) for r in results),
+            )
     seconds = time.perf_counter() - start
     for model, state, result in zip(models, best, results, strict=True):
         if state is not None:

@@ -6,7 +6,7 @@ name: synthetic
 root: null              # null: <cache_dir>/twin-v<version>-seed<seed>-<H>x<W>-<frames>
 cache_dir: ${oc.env:TRIP_EXP_DATA,data/cache}   # relative to the project root
 seed: 0                 # the twin's own seed: `seed` (init, frame order) does not re-render it
-height: ${profile.twin.height}
+height: ${profile.twin.height}   # the size the twin renders at; the nets see data.input
 width: ${profile.twin.width}
 frames: ${profile.twin.frames}             # per floor: ground, 2nd, 4th, 7th
 depth_unit_m: 0.001     # the twin writes millimetres

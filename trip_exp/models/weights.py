@@ -29,7 +29,7 @@ from .vgg_fcn import CONV_LAYERS, FCN32s
 log = logging.getLogger(__name__)
 TRANSPLANTED = (*CONV_LAYERS, "fc6", "fc7")
 EARLY_INIT = ("paper", "code", "caffe_mean")
-_said_msra: list[bool] = []
+_said: set[str] = set()  # what `initialise` logged already in this process
 
 
 class WeightsError(UserError, ValueError):
@@ -214,9 +214,9 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
         raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: rgb, hha, d")
     if not files:
         msg = "model.weights: no checkpoint configured, random initialisation (msra)"
-        if not _said_msra:  # once per process, not once per fold
+        if msg not in _said:  # once per process, not once per fold
             log.info(msg)
-            _said_msra.append(True)
+            _said.add(msg)
         return [msg]
     loaded = {k: load_checkpoint(p, f"model.weights.{k}") for k, p in files.items()}
     done = []
@@ -262,7 +262,9 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
         stream.load_state_dict(new, strict=False)
         done.append(f"{where}: {len(new) // 2} layers from {files[stream.source]}")
     for line in done:
-        log.info(line)
+        if line not in _said:  # once per process, not once per fold
+            log.info(line)
+            _said.add(line)
     return done
 
 
