@@ -16,17 +16,17 @@ import sys
 from omegaconf import DictConfig
 
 # Seconds per training iteration (validation included) of each approach, and per pretraining
-# iteration, as `dvc repro` measured them for the committed results (012d43a): 2-core CPU, two
-# jobs side by side with 1 thread each. smoke: a fusion=none job alone (the others there come
-# from the store's own runs, or show no estimate).
+# iteration, as `dvc repro` measured them for the committed results (96726cb, channels-last):
+# 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none job alone (the
+# others there come from the store's own runs, or show no estimate).
 MEASURED = {
     "cpu": {
-        "none": 0.072,
-        "early": 0.076,
-        "mid": 0.134,
-        "late_prop": 0.155,
-        "tripnet": 0.49,
-        "pretrain": 0.092,
+        "none": 0.047,
+        "early": 0.051,
+        "mid": 0.080,
+        "late_prop": 0.094,
+        "tripnet": 0.54,
+        "pretrain": 0.050,
     },
     "smoke": {"none": 0.019},
 }
