@@ -288,3 +288,31 @@ def test_a_slurm_launcher_without_slurm_says_what_to_do_in_one_line(tmp_path):
     reason = "sbatch: error: Batch job submission failed: Invalid partition"
     assert last == f"error: Slurm refused the jobs: {reason}"
     assert "Traceback" not in proc.stderr
+
+
+def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_path):
+    """The smoke profile has no committed pretraining figure: the store's finished
+    pretraining runs of the profile on this host give it (any experiment)."""
+    import platform
+
+    from mlflow import MlflowClient
+
+    from trip_exp.plan import pretraining_rate
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", ["profile=smoke", f"tracking.uri={uri}"])
+    assert pretraining_rate(cfg) is None  # no store, no committed figure
+    client = MlflowClient(uri)
+    exp = client.create_experiment("trip_exp-pretrain-smoke")
+    for seconds, host, status in (
+        (5.0, platform.node(), "FINISHED"),
+        (50.0, "elsewhere", "FINISHED"),
+        (70.0, platform.node(), "FAILED"),
+    ):
+        tags = {"level": "pretrain", "profile": "smoke", "host": host}
+        run = client.create_run(exp, tags=tags)
+        client.log_param(run.info.run_id, "pretrain.iterations", 100)
+        client.log_metric(run.info.run_id, "train_seconds", seconds)
+        client.set_terminated(run.info.run_id, status)
+    assert pretraining_rate(cfg) == pytest.approx(0.05)  # only this host's finished run

@@ -185,10 +185,36 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     if not missing:
         return None
     planned.update(f"pretrain-{m}" for m in missing)
-    rate = MEASURED.get(cfg.profile.name, {}).get("pretrain")
+    rate = pretraining_rate(cfg)
     its = int(cfg.profile.pretrain.iterations)
     seconds = None if rate is None else rate * its * len(missing)
     return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
+
+
+def pretraining_rate(cfg: DictConfig) -> float | None:
+    """Seconds per pretraining iteration: this host's finished pretraining runs of the profile
+    in the store (any experiment), else `MEASURED`, else None."""
+    from .sqlite_reader import read_store
+    from .store import tracking_uri
+
+    try:
+        rows = read_store(tracking_uri(cfg), PRETRAIN_SQL, (cfg.profile.name, platform.node()))
+    except LookupError:
+        rows = []
+    if rows and rows[0][0]:
+        return float(rows[0][0])
+    return MEASURED.get(cfg.profile.name, {}).get("pretrain")
+
+
+PRETRAIN_SQL = """
+SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
+JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'pretrain'
+JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
+JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
+JOIN params p ON p.run_uuid = r.run_uuid AND p.key = 'pretrain.iterations'
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
+"""
 
 
 def estimate(seconds: float | None) -> str:
