@@ -26,7 +26,15 @@ from torch.func import functional_call
 
 from .data.dataset import Sample
 from .progress import bar as progress_bar
-from .train import TrainResult, _check, autocast, make_optimiser, resolve_device, validate
+from .train import (
+    TrainResult,
+    _check,
+    autocast,
+    frame_order,
+    make_optimiser,
+    resolve_device,
+    validation_point,
+)
 
 
 def stacks_folds(cfg: DictConfig) -> bool:
@@ -49,8 +57,11 @@ def stacked_forward(models: Sequence[nn.Module]) -> Callable:
     x H x W. The parameters are stacked anew on every call, so gradients reach each net's
     own parameters."""
     skeleton = copy.deepcopy(models[0]).to("meta")  # the structure; the tensors come per call
-    names = [n for n, _ in models[0].named_parameters()]
-    buffer_names = [n for n, _ in models[0].named_buffers()]
+    # Each name's K tensors, looked up once: training and snapshot loads change them in place.
+    tensors = {}
+    for kind in ("named_parameters", "named_buffers"):
+        own = [dict(getattr(m, kind)()) for m in models]
+        tensors[kind] = {n: [o[n] for o in own] for n, _ in getattr(models[0], kind)()}
 
     def one(params, buffers, *inputs):
         return functional_call(skeleton, (params, buffers), inputs)
@@ -58,10 +69,10 @@ def stacked_forward(models: Sequence[nn.Module]) -> Callable:
     batched = torch.vmap(one, randomness="different")
 
     def forward(*inputs: torch.Tensor) -> torch.Tensor:
-        own = [dict(m.named_parameters()) for m in models]
-        params = {n: torch.stack([p[n] for p in own]) for n in names}
-        bufs = [dict(m.named_buffers()) for m in models]
-        buffers = {n: torch.stack([b[n] for b in bufs]) for n in buffer_names}
+        params, buffers = (
+            {n: torch.stack(ts) for n, ts in tensors[kind].items()}
+            for kind in ("named_parameters", "named_buffers")
+        )
         skeleton.train(models[0].training)
         return batched(params, buffers, *inputs)
 
@@ -101,8 +112,7 @@ def train_stacked(
     pixels = int(train_sets[0][0].target.numel())
     optimisers = [make_optimiser(m, c.optimiser, pixels) for m, c in zip(models, cfgs, strict=True)]
     reductions = [str(c.optimiser.loss) for c in cfgs]
-    orders = [torch.Generator().manual_seed(int(s)) for s in seeds]
-    queues: list[list[int]] = [[] for _ in models]
+    orders = [frame_order(frames, seed) for frames, seed in zip(train_sets, seeds, strict=True)]
     results = [TrainResult(0, math.inf, iterations=iterations) for _ in models]
     best: list[dict | None] = [None] * k
     on_validate = list(on_validate or [None] * k)
@@ -110,11 +120,7 @@ def train_stacked(
     start = time.perf_counter()
     bar = progress_bar(range(1, iterations + 1), desc=f"{desc} x{k}", show=progress, leave=False)
     for it in bar:
-        samples = []
-        for j in range(k):
-            if not queues[j]:  # a pass over net j's frames in a fresh order of its own
-                queues[j] = torch.randperm(len(train_sets[j]), generator=orders[j]).tolist()
-            samples.append(train_sets[j][queues[j].pop()])
+        samples = [next(order) for order in orders]
         inputs = [
             torch.stack([s.inputs[i] for s in samples]).unsqueeze(1).to(device)
             for i in range(len(samples[0].inputs))
@@ -141,18 +147,19 @@ def train_stacked(
             results[j].train_history.append((it, values[j]))
         if it % val_every == 0 or it == iterations:
             for j, (model, result) in enumerate(zip(models, results, strict=True)):
-                if val_sets[j]:
-                    val = validate(model, val_sets[j], reductions[j], device, amp, fmt)
-                    _check(val, it, "validation")
-                else:
-                    val = values[j]
-                result.val_history.append((it, val))
-                if on_validate[j] is not None:
-                    since = result.val_history[-2][0] if len(result.val_history) > 1 else 0
-                    on_validate[j](result.train_history[since:], (it, val))
-                if val < result.best_val_loss:
-                    result.best_val_loss, result.best_iteration = val, it
-                    best[j] = copy.deepcopy(model.state_dict())
+                state = validation_point(
+                    model,
+                    result,
+                    it,
+                    values[j],
+                    val_sets[j],
+                    reductions[j],
+                    device,
+                    amp,
+                    fmt,
+                    on_validate[j],
+                )
+                best[j] = state if state is not None else best[j]
             vals = [r.val_history[-1][1] for r in results]
             bar.set_postfix(
                 loss=f"{sum(values) / k:.4g}",

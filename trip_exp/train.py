@@ -11,7 +11,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -152,6 +152,46 @@ def _check(loss: float, iteration: int, what: str) -> None:
         )
 
 
+def frame_order(frames: Sequence[Sample], seed: int) -> Iterator[Sample]:
+    """The training frames without end, each pass over them in a fresh random order drawn
+    from a generator of their own (so the order depends on the seed alone)."""
+    order = torch.Generator().manual_seed(int(seed))
+    while True:
+        queue = torch.randperm(len(frames), generator=order).tolist()
+        while queue:
+            yield frames[queue.pop()]
+
+
+def validation_point(
+    model,
+    result: TrainResult,
+    it: int,
+    train_loss: float,
+    val_set,
+    reduction,
+    device,
+    amp,
+    fmt,
+    on_validate=None,
+) -> dict | None:
+    """One validation of a net being trained: its loss on `val_set` (the training loss when
+    there is none) into `result`, `on_validate` told, and the net's state returned when it is
+    the best so far (else None)."""
+    if val_set:
+        val = validate(model, val_set, reduction, device, amp, fmt)
+        _check(val, it, "validation")
+    else:
+        val = train_loss
+    result.val_history.append((it, val))
+    if on_validate is not None:
+        since = result.val_history[-2][0] if len(result.val_history) > 1 else 0
+        on_validate(result.train_history[since:], (it, val))
+    if val < result.best_val_loss:
+        result.best_val_loss, result.best_iteration = val, it
+        return copy.deepcopy(model.state_dict())
+    return None
+
+
 def train(
     model: nn.Module,
     train_set: Sequence[Sample],
@@ -177,16 +217,13 @@ def train(
     optimiser = make_optimiser(model, opt_cfg, pixels)
     reduction, amp = opt_cfg.loss, bool(cfg.train.amp)
     iterations, val_every = int(cfg.train.iterations), int(cfg.train.val_every)
-    order = torch.Generator().manual_seed(seed)
+    frames = frame_order(train_set, seed)
     result = TrainResult(best_iteration=0, best_val_loss=math.inf, iterations=iterations)
     best_state = None
     start = time.perf_counter()
-    queue: list[int] = []
     bar = progress_bar(range(1, iterations + 1), desc=desc, show=progress, leave=False)
     for it in bar:
-        if not queue:  # one pass over the training frames in a fresh random order
-            queue = torch.randperm(len(train_set), generator=order).tolist()
-        sample = train_set[queue.pop()]
+        sample = next(frames)
         with autocast(device, amp):
             loss = frame_loss(forward(model, sample, device, fmt), sample, reduction, device)
         value = float(loss.detach())
@@ -196,18 +233,11 @@ def train(
         optimiser.step()
         result.train_history.append((it, value))
         if it % val_every == 0 or it == iterations:
-            if val_set:
-                val = validate(model, val_set, reduction, device, amp, fmt)
-                _check(val, it, "validation")
-            else:
-                val = value
-            result.val_history.append((it, val))
-            if on_validate is not None:
-                since = result.val_history[-2][0] if len(result.val_history) > 1 else 0
-                on_validate(result.train_history[since:], (it, val))
-            if val < result.best_val_loss:
-                result.best_val_loss, result.best_iteration = val, it
-                best_state = copy.deepcopy(model.state_dict())
+            state = validation_point(
+                model, result, it, value, val_set, reduction, device, amp, fmt, on_validate
+            )
+            best_state = state if state is not None else best_state
+            val = result.val_history[-1][1]
             bar.set_postfix(loss=f"{value:.4g}", val=f"{val:.4g}", best=result.best_iteration)
     if best_state is not None:
         model.load_state_dict(best_state)
