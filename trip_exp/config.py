@@ -226,23 +226,26 @@ def _number(cfg, key: str, low, high=None, *, integer=False, optional=False, ope
         )
 
 
+def check_net_values(cfg) -> None:
+    """The ranges of what every command's net and frames read (`trip_exp` and `pretrain`)."""
+    for key in ("data.input.height", "data.input.width"):
+        _number(cfg, key, 1, integer=True)
+    _number(cfg, "train.threads", 1, integer=True, optional=True)
+    for key in ("model.width", "tracking.timeout_s"):
+        _number(cfg, key, 0, open_low=True)
+    _number(cfg, "model.dropout", 0, 0.99)
+
+
 def check_values(cfg) -> None:
     """The ranges a job needs (types and named choices are the schema's, `schema.py`), with
     one line naming the key when bad."""
-    for key in (
-        "train.iterations",
-        "train.val_every",
-        "data.input.height",
-        "data.input.width",
-    ):
+    for key in ("train.iterations", "train.val_every"):
         _number(cfg, key, 1, integer=True)
-    _number(cfg, "train.threads", 1, integer=True, optional=True)
+    check_net_values(cfg)
     _number(cfg, "seed", 0, integer=True)
-    for key in ("model.width", "optimiser.lr", "tracking.timeout_s"):
-        _number(cfg, key, 0, open_low=True)
+    _number(cfg, "optimiser.lr", 0, open_low=True)
     _number(cfg, "data.depth_unit_m", 0, open_low=True)
     _number(cfg, "data.depth8_unit_m", 0, open_low=True, optional=True)
-    _number(cfg, "model.dropout", 0, 0.99)
     _number(cfg, "folds.val_fraction", 0, 0.9)
     device = str(cfg.train.device)
     if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", device):
@@ -252,14 +255,11 @@ def check_values(cfg) -> None:
 
 
 def check_pretrain_values(cfg) -> None:
-    """`check_values` for `python -m trip_exp.pretrain`: the keys its net and frames read."""
-    for key in ("data.input.height", "data.input.width", "profile.pretrain.iterations"):
+    """`check_values` for `python -m trip_exp.pretrain`: its net, frames and recipe."""
+    for key in ("profile.pretrain.iterations", "profile.pretrain.val_every"):
         _number(cfg, key, 1, integer=True)
-    _number(cfg, "profile.pretrain.val_every", 1, integer=True)
-    _number(cfg, "train.threads", 1, integer=True, optional=True)
-    for key in ("model.width", "profile.pretrain.lr", "tracking.timeout_s"):
-        _number(cfg, key, 0, open_low=True)
-    _number(cfg, "model.dropout", 0, 0.99)
+    check_net_values(cfg)
+    _number(cfg, "profile.pretrain.lr", 0, open_low=True)
 
 
 CHECKS = {"config": check_values, "pretrain": check_pretrain_values}
