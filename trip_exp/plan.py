@@ -138,20 +138,26 @@ def training_seconds(cfg: DictConfig, folds: int) -> float | None:
 def seconds_per_iteration(cfg: DictConfig) -> float | None:
     """Measured on this host for this approach and profile (the store's finished fold runs),
     else the committed measurement (`MEASURED`), else None."""
-    # read-only; never creates a store
     from .config import approach_name
+
+    approach = approach_name(cfg).partition("-")[0]  # tripnet or the fusion
+    args = (cfg.model.name, cfg.fusion.name, cfg.modality.name)
+    return measured_rate(cfg, SECONDS_SQL, args, approach)
+
+
+def measured_rate(cfg: DictConfig, sql: str, args: tuple, measured: str) -> float | None:
+    """`sql`'s mean seconds per iteration over this profile's and host's runs in a local store
+    (read-only; never creates one), else `MEASURED[profile][measured]`, else None."""
     from .sqlite_reader import read_store
     from .store import tracking_uri
 
-    approach = approach_name(cfg).partition("-")[0]  # tripnet or the fusion
-    args = (cfg.profile.name, platform.node(), cfg.model.name, cfg.fusion.name, cfg.modality.name)
     try:
-        rows = read_store(tracking_uri(cfg), SECONDS_SQL, args)
+        rows = read_store(tracking_uri(cfg), sql, (cfg.profile.name, platform.node(), *args))
     except LookupError:  # no local store yet (or a server: its runs may be other machines')
         rows = []
     if rows and rows[0][0]:
         return float(rows[0][0])
-    return MEASURED.get(cfg.profile.name, {}).get(approach)
+    return MEASURED.get(cfg.profile.name, {}).get(measured)
 
 
 SECONDS_SQL = """
@@ -194,16 +200,7 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
 def pretraining_rate(cfg: DictConfig) -> float | None:
     """Seconds per pretraining iteration: this host's finished pretraining runs of the profile
     in the store (any experiment), else `MEASURED`, else None."""
-    from .sqlite_reader import read_store
-    from .store import tracking_uri
-
-    try:
-        rows = read_store(tracking_uri(cfg), PRETRAIN_SQL, (cfg.profile.name, platform.node()))
-    except LookupError:
-        rows = []
-    if rows and rows[0][0]:
-        return float(rows[0][0])
-    return MEASURED.get(cfg.profile.name, {}).get("pretrain")
+    return measured_rate(cfg, PRETRAIN_SQL, (), "pretrain")
 
 
 PRETRAIN_SQL = """
