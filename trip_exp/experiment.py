@@ -20,12 +20,11 @@ from .data.folds import Fold
 from .data.layout import drop_frames
 from .fold_runs import (
     FoldResult,
-    fold_params,
+    fold_run,
     kept_fold,
     load_predictions,
     log_curves,
     log_fold,
-    log_fold_inputs,
     point_metrics,
     weight_tags,
 )
@@ -360,32 +359,30 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
             with ExitStack() as runs:
                 ids = []
                 for fold, fold_tags, _ in todo:
-                    fold_name, fold_tags = f"{name}/{fold.name}", fold_tags | together
-                    ids.append(runs.enter_context(tracker.run(fold_name, fold_tags, run_id)))
-                    tracker.log_params(ids[-1], fold_params(fold))
-                    log_fold_inputs(tracker, ids[-1], cfg, fold, digest, root)
+                    opened = fold_run(
+                        tracker, name, fold_tags | together, run_id, cfg, fold, digest, root
+                    )
+                    ids.append(runs.enter_context(opened))
                 live = [tracker.live_losses(i) for i in ids]
                 stacked = run_folds_stacked(
                     cfg, [f for f, _, _ in todo], samples, progress, f"{name} folds", live
                 )
-                for fold_run, result, (_, _, desc) in zip(ids, stacked, todo, strict=True):
-                    log_fold(tracker, fold_run, result, samples)
+                for fold_run_id, result, (_, _, desc) in zip(ids, stacked, todo, strict=True):
+                    log_fold(tracker, fold_run_id, result, samples)
                     finished(result, desc, stacked=True)
             todo = []
         for fold, fold_tags, desc in todo:
-            with tracker.run(f"{name}/{fold.name}", fold_tags, parent=run_id) as fold_run:
-                tracker.log_params(fold_run, fold_params(fold))
-                log_fold_inputs(tracker, fold_run, cfg, fold, digest, root)
+            with fold_run(tracker, name, fold_tags, run_id, cfg, fold, digest, root) as fold_run_id:
                 if cfg.fusion.name == "late_overlay":
                     if set(sources.get(fold.name, {})) != {"rgb", "second"}:
                         raise RuntimeError(f"no finished single-modality fold run for {fold.name}")
                     result = overlay_fold(cfg, tracker, fold, samples, sources[fold.name])
                 else:
-                    live = tracker.live_losses(fold_run)
+                    live = tracker.live_losses(fold_run_id)
                     result = run_fold(
                         cfg, fold, samples, progress=progress, desc=desc, on_validate=live
                     )
-                log_fold(tracker, fold_run, result, samples)
+                log_fold(tracker, fold_run_id, result, samples)
             finished(result, desc)
         results = [done[f.name] for f in folds]
         mean = average([r.curves for r in results])

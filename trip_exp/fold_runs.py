@@ -4,6 +4,7 @@ reads back from it (a finished fold, a single-modality net's predictions)."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -151,3 +152,12 @@ def weight_tags(weights: dict) -> dict[str, str]:
             tags[f"weights.{source}"] = str(path)
             tags[f"weights_digest.{source}"] = file_digest(Path(path))
     return tags
+
+
+@contextmanager
+def fold_run(tracker, approach: str, tags: dict, parent: str, cfg, fold: Fold, digest, root):
+    """A fold's run under its approach run, with the fold's params and frames logged."""
+    with tracker.run(f"{approach}/{fold.name}", tags, parent=parent) as run_id:
+        tracker.log_params(run_id, fold_params(fold))
+        log_fold_inputs(tracker, run_id, cfg, fold, digest, root)
+        yield run_id
