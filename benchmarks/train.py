@@ -24,10 +24,7 @@ import time
 
 import torch
 
-PROFILES = {  # width, input (height, width), iterations measured, stacked nets
-    "cpu": (0.0625, (135, 240), 60, 4),
-    "paper": (1.0, (540, 960), 3, 2),
-}
+PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked
 
 
 def samples(n: int, size, seed: int = 0):
@@ -52,34 +49,22 @@ def samples(n: int, size, seed: int = 0):
 
 
 def config(profile: str, channels_last: bool, iterations: int, device: str):
-    from omegaconf import OmegaConf
+    """The profile's own config (`conf/`) for one colour net from msra noise, trained with
+    Adam (the cpu profile's optimiser) for `iterations` steps."""
+    from hydra import compose, initialize_config_dir
 
-    width, _, _, _ = PROFILES[profile]
-    return OmegaConf.create(
-        {
-            "fusion": {"name": "none"},
-            "modality": {"name": "rgb", "channels": 3},
-            "model": {"name": "fcn32s_vgg16", "width": width, "dropout": 0.5, "init": "msra"},
-            "optimiser": {
-                "name": "adam",
-                "lr": 1e-4,
-                "betas": [0.9, 0.999],
-                "weight_decay": 5e-4,
-                "bias_lr_mult": 2,
-                "final_lr_mult": 5,
-                "first_lr_mult": 4,
-                "shared_lr_mult": 2,
-                "loss": "sum",
-            },
-            "train": {
-                "iterations": iterations,
-                "val_every": iterations,
-                "device": device,
-                "amp": device.startswith("cuda"),
-                "channels_last": channels_last,
-            },
-        }
-    )
+    from trip_exp.config import CONF_DIR
+
+    overrides = [f"profile={profile}", "fusion=none", "modality=rgb", "model.init=msra"]
+    overrides += ["optimiser=adam", f"train.iterations={iterations}"]
+    overrides += [f"train.val_every={iterations}", f"train.device={device}"]
+    overrides += [f"train.amp={device.startswith('cuda')}", f"train.channels_last={channels_last}"]
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides)
+
+
+def input_size(cfg) -> tuple[int, int]:
+    return int(cfg.data.input.height), int(cfg.data.input.width)
 
 
 def flops_per_step(profile: str) -> float:
@@ -90,7 +75,7 @@ def flops_per_step(profile: str) -> float:
 
     cfg = config(profile, False, 1, "cpu")
     net = build_model(cfg)
-    x = torch.randn(1, 3, *PROFILES[profile][1])
+    x = torch.randn(1, 3, *input_size(cfg))
     with FlopCounterMode(display=False) as counter:
         net(x).sum().backward()
     return float(counter.get_total_flops())
@@ -102,10 +87,10 @@ def worker(profile: str, mode: str, threads: int, device: str) -> dict:
     from trip_exp.train import train
 
     torch.set_num_threads(threads)
-    _, size, iterations, k = PROFILES[profile]
-    frames = samples(8, size)
+    iterations, k = PROFILES[profile]
     nets = k if mode == "stacked" else 1
     cfg = config(profile, mode == "channels_last", iterations, device)
+    frames = samples(8, input_size(cfg))
     warm = config(profile, mode == "channels_last", 2, device)
     torch.manual_seed(0)
     models = [build_model(cfg) for _ in range(nets)]
@@ -169,7 +154,9 @@ def main() -> None:
     arrangements = [(1, 1), (2, 1), (1, 2)] if args.device == "cpu" else [(1, 1)]
     for profile in ["cpu", "paper"] if args.paper else ["cpu"]:
         flops = flops_per_step(profile)
-        width, size, iterations, k = PROFILES[profile]
+        iterations, k = PROFILES[profile]
+        shown = config(profile, False, iterations, "cpu")
+        width, size = float(shown.model.width), input_size(shown)
         print(
             f"\nprofile {profile}: width {width}, input {size[0]} x {size[1]}, "
             f"{flops / 1e9:.2f} GFLOP per net-iteration, {iterations} iterations timed"
