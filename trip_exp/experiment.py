@@ -32,7 +32,7 @@ from .locking import named_lock
 from .metrics import METRICS, Scores, frame_stats, object_pixels, operating_points, scores_of
 from .models import build_model, start_weights
 from .progress import eta
-from .stacked import stacks_folds
+from .stacked import stacks_folds, train_stacked
 from .train import TrainResult, predict, train
 
 
@@ -116,8 +116,6 @@ def run_folds_stacked(
 ) -> list[FoldResult]:
     """`run_fold` for several folds at once (`train.stack`): each fold's net starts as
     `run_fold`'s would, and all train in one stacked computation (`stacked.train_stacked`)."""
-    from .stacked import train_stacked
-
     seed = int(cfg.seed)
     models = []
     for _ in folds:

@@ -12,6 +12,7 @@ import numpy as np
 
 from .data.folds import Fold
 from .metrics import METRICS, operating_points, scores_of
+from .tracking import temp_dir
 from .train import TrainResult
 
 
@@ -63,8 +64,6 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
     tracker.log_metrics(run_id, values)
     name = result.fold.name
     log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
-    from .tracking import temp_dir
-
     with temp_dir() as tmp:
         path = Path(tmp) / "predictions.npz"
         arrays = {
@@ -112,8 +111,6 @@ def kept_fold(tracker, run, fold: Fold) -> FoldResult:
     """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
     back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
     as computed, so the approach's numbers are those of an uninterrupted job."""
-    from .tracking import temp_dir
-
     with temp_dir() as tmp:
         path = tracker.download(run.info.run_id, "frame_stats.npz", Path(tmp))
         with np.load(path) as saved:
@@ -128,8 +125,6 @@ def kept_fold(tracker, run, fold: Fold) -> FoldResult:
 
 
 def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
-    from .tracking import temp_dir
-
     with temp_dir() as tmp:
         path = tracker.download(run_id, "predictions.npz", Path(tmp))
         with np.load(path) as saved:
