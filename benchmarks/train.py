@@ -1,7 +1,10 @@
-"""Training throughput: seconds per net-iteration of the plain loop (NCHW, as before
-`train.channels_last`), the plain loop with channels-last, and K nets stacked in one step
+"""Training throughput: seconds per net-iteration of the plain loop (NCHW, the plain
+computation: as before `train.channels_last` and `train.fast_path`), with channels-last, with
+channels-last and the fast path (the defaults), and K such nets stacked in one step
 (`train.stack=folds`), side by side, at the cpu and paper profiles; with the achieved GFLOP/s,
-the machine's measured fp32 matmul peak and each arrangement's peak memory.
+the machine's measured fp32 matmul peak and each arrangement's peak memory. GFLOP/s counts the
+plain net's FLOPs, the work every mode does the equivalent of; the header also gives the fast
+path's own count.
 
     python benchmarks/train.py                 # cpu profile (about 3 minutes on 2 cores)
     python benchmarks/train.py --paper         # and the paper profile (a few minutes more)
@@ -25,6 +28,13 @@ import time
 import torch
 
 PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked
+# mode: (train.channels_last, train.fast_path, stacked)
+MODES = {
+    "plain": (False, False, False),
+    "channels_last": (True, False, False),
+    "fast_path": (True, True, False),
+    "stacked": (True, True, True),
+}
 
 
 def samples(n: int, size, seed: int = 0):
@@ -48,7 +58,7 @@ def samples(n: int, size, seed: int = 0):
     return out
 
 
-def config(profile: str, channels_last: bool, iterations: int, device: str):
+def config(profile: str, mode: str, iterations: int, device: str):
     """The profile's own config (`conf/`) for one colour net from msra noise, trained with
     Adam (the cpu profile's optimiser) for `iterations` steps."""
     from hydra import compose, initialize_config_dir
@@ -58,7 +68,9 @@ def config(profile: str, channels_last: bool, iterations: int, device: str):
     overrides = [f"profile={profile}", "fusion=none", "modality=rgb", "model.init=msra"]
     overrides += ["optimiser=adam", f"train.iterations={iterations}"]
     overrides += [f"train.val_every={iterations}", f"train.device={device}"]
+    channels_last, fast, _ = MODES[mode]
     overrides += [f"train.amp={device.startswith('cuda')}", f"train.channels_last={channels_last}"]
+    overrides += [f"train.fast_path={fast}"]
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         return compose("config", overrides)
 
@@ -67,13 +79,13 @@ def input_size(cfg) -> tuple[int, int]:
     return int(cfg.data.input.height), int(cfg.data.input.width)
 
 
-def flops_per_step(profile: str) -> float:
+def flops_per_step(profile: str, mode: str = "plain") -> float:
     """FLOPs of one training step of one net (forward and backward), counted by torch."""
     from torch.utils.flop_counter import FlopCounterMode
 
     from trip_exp.models import build_model
 
-    cfg = config(profile, False, 1, "cpu")
+    cfg = config(profile, mode, 1, "cpu")
     net = build_model(cfg)
     x = torch.randn(1, 3, *input_size(cfg))
     with FlopCounterMode(display=False) as counter:
@@ -88,13 +100,14 @@ def worker(profile: str, mode: str, threads: int, device: str) -> dict:
 
     torch.set_num_threads(threads)
     iterations, k = PROFILES[profile]
-    nets = k if mode == "stacked" else 1
-    cfg = config(profile, mode == "channels_last", iterations, device)
+    stacked = MODES[mode][2]
+    nets = k if stacked else 1
+    cfg = config(profile, mode, iterations, device)
     frames = samples(8, input_size(cfg))
-    warm = config(profile, mode == "channels_last", 2, device)
+    warm = config(profile, mode, 2, device)
     torch.manual_seed(0)
     models = [build_model(cfg) for _ in range(nets)]
-    if mode == "stacked":
+    if stacked:
         train_stacked(models, [frames] * k, [[]] * k, [warm] * k, range(k), progress=False)
         start = time.perf_counter()
         train_stacked(models, [frames] * k, [[]] * k, [cfg] * k, range(k), progress=False)
@@ -153,13 +166,14 @@ def main() -> None:
     )
     arrangements = [(1, 1), (2, 1), (1, 2)] if args.device == "cpu" else [(1, 1)]
     for profile in ["cpu", "paper"] if args.paper else ["cpu"]:
-        flops = flops_per_step(profile)
+        flops, fast = flops_per_step(profile), flops_per_step(profile, "fast_path")
         iterations, k = PROFILES[profile]
-        shown = config(profile, False, iterations, "cpu")
+        shown = config(profile, "plain", iterations, "cpu")
         width, size = float(shown.model.width), input_size(shown)
         print(
             f"\nprofile {profile}: width {width}, input {size[0]} x {size[1]}, "
-            f"{flops / 1e9:.2f} GFLOP per net-iteration, {iterations} iterations timed"
+            f"{flops / 1e9:.2f} GFLOP per net-iteration ({fast / 1e9:.2f} on the fast path), "
+            f"{iterations} iterations timed"
         )
         print(
             f"{'arrangement':<22} {'mode':<16} {'s/net-it':>9} {'net-it/s':>9} "
@@ -170,7 +184,7 @@ def main() -> None:
             rows = [(1, min(2, cores))]
         for jobs, threads in rows:
             base = None
-            for mode in ("plain", "channels_last", "stacked"):
+            for mode in MODES:
                 r = run_workers(profile, mode, threads, jobs, args.device)
                 base = base or r["rate"]
                 gflops = r["rate"] * flops / 1e9

@@ -26,6 +26,8 @@ train:
   amp: false        # bfloat16 autocast, on CUDA only
   threads: null     # torch CPU threads per job (1 with hydra/launcher=joblib on 2 cores)
   channels_last: true   # NHWC activations: faster on CPU and GPU (benchmarks/train.py)
+  fast_path: true       # the same nets with less work: FCN's zero margins trimmed, its head and
+                        # upsampling as matmuls, fused Adam (models/vgg_fcn.py, benchmarks/train.py)
   stack: auto       # folds: train the approach's folds as one stacked net (torch.vmap), each
                     # its own frames, rate and snapshot; auto: on CUDA only; off: one by one
 

@@ -20,6 +20,7 @@ train:
   amp: false
   threads: null
   channels_last: true
+  fast_path: true
 
 hydra:
   callbacks:

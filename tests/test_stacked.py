@@ -51,7 +51,13 @@ def config(fusion: str, modality: str, channels: int, lr: float, optimiser: str,
                 "betas": [0.9, 0.999],
                 "loss": loss,
             },
-            "train": {"iterations": 20, "val_every": 5, "device": "cpu", "amp": False},
+            "train": {
+                "iterations": 20,
+                "val_every": 5,
+                "device": "cpu",
+                "amp": False,
+                "fast_path": True,
+            },
         }
     )
 

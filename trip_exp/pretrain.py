@@ -192,6 +192,7 @@ def _train_cfg(cfg: DictConfig) -> DictConfig:
                 "device": cfg.train.device,
                 "amp": bool(cfg.train.amp),
                 "channels_last": bool(cfg.train.channels_last),
+                "fast_path": bool(cfg.train.fast_path),
             },
             "optimiser": {
                 "name": "adam",
@@ -254,7 +255,7 @@ def pretrain(
 
 
 def _pretrain(cfg, modality, out, progress, experiment) -> dict:
-    from .models import FCN32s
+    from .models import FCN32s, set_fast_path
     from .provenance import file_digest, flat_params, git_state, library_versions
     from .store import tracking_uri
     from .tracking import Tracker, temp_dir
@@ -276,6 +277,7 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     channels = 1 if modality == "d" else 3
     width, dropout = float(cfg.model.width), float(cfg.model.dropout)
     model = FCN32s(channels, width, dropout, source=modality, n_classes=len(CLASSES))
+    set_fast_path(model, bool(cfg.train.fast_path))
     tcfg = _train_cfg(cfg)
     tracker = Tracker(tracking_uri(cfg), experiment or experiment_name(cfg))
     git = git_state()

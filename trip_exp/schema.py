@@ -269,6 +269,7 @@ class TrainConfig:
     amp: bool = False
     threads: int | None = None
     channels_last: bool = True
+    fast_path: bool = True
     stack: Stack = Stack.auto
 
 

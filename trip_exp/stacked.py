@@ -100,7 +100,7 @@ def train_stacked(
         raise ValueError("no training frames")
     first = cfgs[0].train
     for c in cfgs[1:]:
-        for key in ("iterations", "val_every", "device", "amp"):
+        for key in ("iterations", "val_every", "device", "amp", "fast_path"):
             if c.train[key] != first[key]:
                 raise ValueError(
                     f"stacked nets need one train.{key}, not {first[key]} and {c.train[key]}"
@@ -110,7 +110,10 @@ def train_stacked(
         m.to(device, memory_format=fmt).train()
     amp, iterations, val_every = bool(first.amp), int(first.iterations), int(first.val_every)
     pixels = int(train_sets[0][0].target.numel())
-    optimisers = [make_optimiser(m, c.optimiser, pixels) for m, c in zip(models, cfgs, strict=True)]
+    optimisers = [
+        make_optimiser(m, c.optimiser, pixels, bool(c.train.fast_path))
+        for m, c in zip(models, cfgs, strict=True)
+    ]
     reductions = [str(c.optimiser.loss) for c in cfgs]
     orders = [frame_order(frames, seed) for frames, seed in zip(train_sets, seeds, strict=True)]
     results = [TrainResult(0, math.inf, iterations=iterations) for _ in models]

@@ -23,7 +23,7 @@ from torch import nn
 
 from .data.dataset import Sample
 from .errors import UserError
-from .models import EarlyFusion, MidFusion, TripNet
+from .models import EarlyFusion, MidFusion, TripNet, place
 from .progress import bar as progress_bar
 
 ROLES = ("base", "final", "first", "shared")
@@ -79,10 +79,13 @@ def param_groups(model: nn.Module, opt: DictConfig, lr: float, weight_decay: flo
     return list(groups.values())
 
 
-def make_optimiser(model: nn.Module, opt: DictConfig, pixels: int) -> torch.optim.Optimizer:
+def make_optimiser(
+    model: nn.Module, opt: DictConfig, pixels: int, fused: bool = False
+) -> torch.optim.Optimizer:
     """SGD (Caffe) or Adam. With `loss: mean`, SGD's rate is multiplied and its weight decay
     divided by the pixel count, so each step equals the summed-loss step. Adam's steps do
-    not depend on the loss scale, so they are left as they are."""
+    not depend on the loss scale, so they are left as they are. `fused` (`train.fast_path`):
+    Adam's update in one kernel per step, the same arithmetic up to rounding."""
     lr, wd = float(opt.lr), float(opt.weight_decay)
     if opt.loss not in ("sum", "mean"):
         raise ValueError(f"optimiser.loss must be sum or mean, not {opt.loss!r}")
@@ -93,7 +96,7 @@ def make_optimiser(model: nn.Module, opt: DictConfig, pixels: int) -> torch.opti
         return torch.optim.SGD(groups, lr=lr, momentum=float(opt.momentum))
     if opt.name == "adam":
         groups = param_groups(model, opt, lr, wd)
-        return torch.optim.Adam(groups, lr=lr, betas=tuple(opt.betas))
+        return torch.optim.Adam(groups, lr=lr, betas=tuple(opt.betas), fused=fused or None)
     raise ValueError(f"unknown optimiser {opt.name!r}; choose sgd_caffe or adam")
 
 
@@ -211,10 +214,10 @@ def train(
     if not train_set:
         raise ValueError("no training frames")
     device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
-    model.to(device, memory_format=fmt).train()
+    place(model, device, fmt).train()
     opt_cfg = cfg.optimiser
     pixels = int(train_set[0].target.numel())
-    optimiser = make_optimiser(model, opt_cfg, pixels)
+    optimiser = make_optimiser(model, opt_cfg, pixels, bool(cfg.train.fast_path))
     reduction, amp = opt_cfg.loss, bool(cfg.train.amp)
     iterations, val_every = int(cfg.train.iterations), int(cfg.train.val_every)
     frames = frame_order(train_set, seed)
@@ -254,7 +257,7 @@ def predict(
 ) -> list[np.ndarray]:
     """Trip probabilities (float32, the frame's own size) for each sample, in eval mode."""
     device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
-    model.to(device, memory_format=fmt).eval()
+    place(model, device, fmt).eval()
     out = []
     with torch.no_grad(), autocast(device, bool(cfg.train.amp)):
         for s in progress_bar(samples, desc="predict", show=progress, leave=False):

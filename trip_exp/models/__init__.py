@@ -7,7 +7,7 @@ from torch import nn
 
 from .fusion import EarlyFusion, LateOverlay, LateProportional, MidFusion, mixdcnn, overlay
 from .tripnet import TripNet
-from .vgg_fcn import FCN32s
+from .vgg_fcn import FCN32s, place, set_fast_path
 from .weights import WeightsError, initialise, streams
 
 __all__ = [
@@ -23,6 +23,8 @@ __all__ = [
     "input_channels",
     "mixdcnn",
     "overlay",
+    "place",
+    "set_fast_path",
 ]
 
 
@@ -89,5 +91,6 @@ def build_model(cfg: DictConfig) -> nn.Module:
             if stream.conv1_1.in_channels == 1:
                 stream.source = depth_from
         net.second_source = depth_from
+    set_fast_path(net, bool(cfg.train.fast_path))
     initialise(net, start_weights(cfg), fusion.get("init"))
     return net

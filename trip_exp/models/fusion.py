@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .vgg_fcn import FC_CHANNELS, N_CLASSES, FCN32s, Upscore, msra_, scaled
+from .vgg_fcn import FC_CHANNELS, N_CLASSES, FCN32s, Upscore, head, msra_, scaled
 
 
 class EarlyFusion(FCN32s):
@@ -63,6 +63,7 @@ class MidFusion(TwoStream):
             raise ValueError(f"fusion.at must be pool5 or fc6, not {at!r}")
         super().__init__(modality, channels, width, dropout, upto=at)
         self.at = at
+        self.fast_path = True
         joined = 2 * self.rgb.out_channels
         fc = scaled(FC_CHANNELS, width)
         if at == "pool5":
@@ -83,9 +84,9 @@ class MidFusion(TwoStream):
         size = colour.shape[-2:]
         h = torch.cat(self.streams(colour, other), dim=1)
         if self.at == "pool5":
-            h = self.drop6(self.relu6(self.fc6(h)))
-        h = self.drop7(self.relu7(self.fc7(h)))
-        return self.upscore(self.score_fr(h), size)
+            h = self.drop6(self.relu6(head(self, self.fc6, h)))
+        h = self.drop7(self.relu7(head(self, self.fc7, h)))
+        return self.upscore(head(self, self.score_fr, h), size)
 
 
 def mixdcnn(scores: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

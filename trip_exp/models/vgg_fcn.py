@@ -4,12 +4,22 @@
 2-class `score_fr` is upsampled by a frozen bilinear transposed conv (`upscore`, kernel 64,
 stride 32) and cropped at offset 19, so any input size gives a 2 x H x W score map. `width`
 scales every hidden channel count (1.0 = the paper's 134M parameters).
+
+`fast_path` (`train.fast_path`, on by default) computes the same function with less work:
+conv1_1's zero margins trimmed (margins.py), the head's convolutions on their few pixels as
+matmuls, and the bilinear upsampling as two matmuls that make only the cropped pixels. The
+values equal the plain computation's up to float rounding (tests/test_models.py).
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch
+import torch.nn.functional as F
 from torch import nn
+
+from .margins import PAD, adjust, axis_plan
 
 # (block, convolutions, channels) of VGG16.
 VGG16_BLOCKS = ((1, 2, 64), (2, 2, 128), (3, 3, 256), (4, 3, 512), (5, 3, 512))
@@ -17,6 +27,17 @@ FC_CHANNELS = 4096
 CROP_OFFSET = 19
 N_CLASSES = 2
 CONV_LAYERS = tuple(f"conv{b}_{i}" for b, n, _ in VGG16_BLOCKS for i in range(1, n + 1))
+# conv1_1 ... pool5 by block, as (name, kind, padding); conv1_1's 100 is margins.PAD. The
+# margins are trimmed between blocks: trimming between layers measured slower (the copies).
+FEATURE_BLOCKS = tuple(
+    (
+        *((f"conv{b}_{i}", "conv", 0 if (b, i) == (1, 1) else 1) for i in range(1, n + 1)),
+        (f"pool{b}", "pool", 0),
+    )
+    for b, n, _ in VGG16_BLOCKS
+)
+FEATURE_LAYERS = tuple(layer for block in FEATURE_BLOCKS for layer in block)
+BLOCK_SHAPES = tuple(tuple((kind, pad) for _, kind, pad in block) for block in FEATURE_BLOCKS)
 
 
 def scaled(channels: int, width: float) -> int:
@@ -32,15 +53,70 @@ def msra_(module: nn.Module) -> None:
                 nn.init.zeros_(m.bias)
 
 
-def bilinear_kernel(channels: int, size: int) -> torch.Tensor:
-    """The FCN `surgery.interp` kernel: bilinear per class, nothing across classes."""
+def bilinear_filter(size: int) -> torch.Tensor:
+    """One axis of the FCN `surgery.interp` kernel (float64)."""
     factor = (size + 1) // 2
     center = factor - 1 if size % 2 == 1 else factor - 0.5
     og = torch.arange(size, dtype=torch.float64)
-    filt1d = 1 - (og - center).abs() / factor
+    return 1 - (og - center).abs() / factor
+
+
+def bilinear_kernel(channels: int, size: int) -> torch.Tensor:
+    """The FCN `surgery.interp` kernel: bilinear per class, nothing across classes."""
+    filt1d = bilinear_filter(size)
     weight = torch.zeros(channels, channels, size, size, dtype=torch.float64)
     weight[range(channels), range(channels)] = torch.outer(filt1d, filt1d)
     return weight.float()
+
+
+@lru_cache(maxsize=64)
+def upsampling_matrix(n_in: int, n_out: int, size: int = 64, stride: int = 32) -> torch.Tensor:
+    """n_out x n_in: one axis of `Upscore` as a matrix, the crop included. Output pixel y takes
+    filter tap y + offset - stride * i of input pixel i."""
+    taps = torch.arange(n_out)[:, None] + CROP_OFFSET - stride * torch.arange(n_in)[None, :]
+    inside = (taps >= 0) & (taps < size)
+    return torch.where(inside, bilinear_filter(size)[taps.clamp(0, size - 1)], 0.0).float()
+
+
+HEAD_LAYERS = ("fc6", "fc7", "score_fr")
+
+
+def conv_by_matmul(conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
+    """An unpadded stride-1 convolution as one matmul of its patches: fc6 is a 7x7 convolution
+    on a few dozen pixels, whose weight gradient oneDNN computes slowly (benchmarks/train.py).
+    Reads an NCHW weight (see `place`) without copying it."""
+    kh, kw = conv.kernel_size
+    n, _, h, w = x.shape
+    out = conv.weight.flatten(1) @ F.unfold(x, (kh, kw)) + conv.bias[:, None]
+    return out.view(n, conv.out_channels, h - kh + 1, w - kw + 1)
+
+
+def head(net: nn.Module, conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
+    """One of `net`'s fc6, fc7 or score_fr: by matmul on the fast path."""
+    return conv_by_matmul(conv, x) if net.fast_path else conv(x)
+
+
+def place(net: nn.Module, device, fmt: torch.memory_format) -> nn.Module:
+    """`net` on `device` with its weights in `fmt` (`train.channels_last`), except the matmul
+    head's on the fast path, which stay NCHW: flat, as the matmul reads them and fused Adam
+    updates them (a channels-last fc6 cost a copy of it in every Adam step)."""
+    net.to(device, memory_format=fmt)
+    for m in net.modules():
+        if isinstance(m, FCN32s):
+            m.memory_format = fmt
+        if getattr(m, "fast_path", False):
+            for name in HEAD_LAYERS:
+                if isinstance(layer := getattr(m, name, None), nn.Conv2d):
+                    layer.to(memory_format=torch.contiguous_format)
+    return net
+
+
+def set_fast_path(net: nn.Module, on: bool) -> nn.Module:
+    """`train.fast_path` on every module of `net` that has one."""
+    for m in net.modules():
+        if hasattr(m, "fast_path"):
+            m.fast_path = on
+    return net
 
 
 class Upscore(nn.ConvTranspose2d):
@@ -51,8 +127,14 @@ class Upscore(nn.ConvTranspose2d):
         with torch.no_grad():
             self.weight.copy_(bilinear_kernel(n_classes, 64))
         self.weight.requires_grad_(False)
+        self.fast_path = True
 
     def forward(self, score: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+        if self.fast_path:  # separable: rows then columns, only the pixels the crop keeps
+            h, w = size
+            rows = upsampling_matrix(score.shape[-2], h).to(score)
+            cols = upsampling_matrix(score.shape[-1], w).to(score)
+            return rows @ score @ cols.T
         up = super().forward(score)
         h, w = size
         return up[:, :, CROP_OFFSET : CROP_OFFSET + h, CROP_OFFSET : CROP_OFFSET + w]
@@ -76,6 +158,8 @@ class FCN32s(nn.Module):
         n_classes: int = N_CLASSES,
     ):
         super().__init__()
+        self.fast_path = True  # `train.fast_path` (set_fast_path)
+        self.memory_format = torch.contiguous_format  # its activations' (place)
         if upto not in ("pool5", "fc6", "score"):
             raise ValueError(f"upto must be pool5, fc6 or score, not {upto!r}")
         self.upto = upto
@@ -84,7 +168,7 @@ class FCN32s(nn.Module):
         for block, n, channels in VGG16_BLOCKS:
             c = scaled(channels, width)
             for i in range(1, n + 1):
-                pad = 100 if (block, i) == (1, 1) else 1
+                pad = PAD if (block, i) == (1, 1) else 1
                 self.add_module(f"conv{block}_{i}", nn.Conv2d(c_in, c, 3, padding=pad))
                 self.add_module(f"relu{block}_{i}", nn.ReLU(inplace=True))
                 c_in = c
@@ -106,20 +190,39 @@ class FCN32s(nn.Module):
         msra_(self)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
-        """conv1_1 ... pool5."""
-        for block, n, _ in VGG16_BLOCKS:
-            for i in range(1, n + 1):
-                x = getattr(self, f"relu{block}_{i}")(getattr(self, f"conv{block}_{i}")(x))
-            x = getattr(self, f"pool{block}")(x)
-        return x
+        """conv1_1 ... pool5; on the fast path, on maps with their margins trimmed."""
+        if not self.fast_path:
+            for name, kind, _ in FEATURE_LAYERS:
+                x = self._layer(name, kind, x)
+            return x
+        rows, cols = axis_plan(x.shape[-2], BLOCK_SHAPES), axis_plan(x.shape[-1], BLOCK_SHAPES)
+        fmt = self.memory_format
+        (_, (top, bottom)), (_, (left, right)) = rows[0], cols[0]
+        x = F.pad(x, (PAD - left, PAD - right, PAD - top, PAD - bottom))
+        for k, block in enumerate(FEATURE_BLOCKS):
+            if k:
+                x = adjust(adjust(x, 2, *rows[k], fmt), 3, *cols[k], fmt)
+            for name, kind, _ in block:
+                x = self._layer(name, kind, x, padded=name == "conv1_1")
+        return adjust(adjust(x, 2, *rows[-1], fmt), 3, *cols[-1], fmt)
+
+    def _layer(self, name: str, kind: str, x: torch.Tensor, padded: bool = False):
+        layer = getattr(self, name)
+        if kind == "pool":
+            return layer(x)
+        if padded:  # conv1_1 on an input that already has its (trimmed) margin
+            x = F.conv2d(x, layer.weight, layer.bias)
+        else:
+            x = layer(x)
+        return getattr(self, name.replace("conv", "relu"))(x)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         size = x.shape[-2:]
         h = self.features(x)
         if self.upto == "pool5":
             return h
-        h = self.drop6(self.relu6(self.fc6(h)))
+        h = self.drop6(self.relu6(head(self, self.fc6, h)))
         if self.upto == "fc6":
             return h
-        h = self.drop7(self.relu7(self.fc7(h)))
-        return self.upscore(self.score_fr(h), size)
+        h = self.drop7(self.relu7(head(self, self.fc7, h)))
+        return self.upscore(head(self, self.score_fr, h), size)

@@ -1,0 +1,136 @@
+"""`train.fast_path` computes the same nets as the plain computation: trimmed margins, the
+matmul head and the separable upsampling give the plain values and gradients (float64, to
+rounding) for every approach and frame size, and train to the same losses."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from test_stacked import config as train_config
+from test_stacked import frames
+
+from trip_exp.config import CONF_DIR, options
+from trip_exp.models import FCN32s, build_model, input_channels, place, set_fast_path
+from trip_exp.models.margins import PAD, axis_plan
+from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
+from trip_exp.train import train
+
+APPROACHES = [
+    (f, m)
+    for f in options("fusion")
+    for m in options("modality")
+    if (f == "none" or m != "rgb") and f != "late_overlay"  # late overlay: two `none` nets
+]
+
+
+def composed(*overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("config", ["profile=smoke", "model.init=msra", *overrides])
+
+
+def random_biases(net):
+    """Nonzero biases: with Caffe's zero biases every margin row would be 0 and alike anyway."""
+    for m in net.modules():
+        if isinstance(m, torch.nn.Conv2d):
+            torch.nn.init.normal_(m.bias, 0.0, 0.5)
+    return net
+
+
+def both_paths(net, inputs):
+    """Outputs and parameter gradients of `net` on the plain and on the fast path."""
+    results = []
+    for fast in (False, True):
+        set_fast_path(net, fast)
+        out = net(*inputs)
+        weights = torch.linspace(-1, 1, out.numel(), dtype=out.dtype).view_as(out)
+        params = [p for p in net.parameters() if p.requires_grad]
+        results.append((out, torch.autograd.grad((out * weights).sum(), params)))
+    return results
+
+
+@pytest.mark.parametrize(("fusion", "modality"), APPROACHES)
+@pytest.mark.parametrize("size", [(37, 53), (135, 240)])
+def test_fast_path_gives_the_plain_values_and_gradients(fusion, modality, size):
+    cfg = composed(f"fusion={fusion}", f"modality={modality}", "model.dropout=0")
+    torch.manual_seed(0)
+    net = random_biases(build_model(cfg)).double().eval()
+    inputs = [torch.randn(1, c, *size, dtype=torch.float64) for c in input_channels(cfg)]
+    (plain, plain_grads), (fast, fast_grads) = both_paths(net, inputs)
+    assert fast.shape == plain.shape == (1, 2, *size)
+    torch.testing.assert_close(
+        fast, plain, rtol=1e-12, atol=1e-12 * float(plain.detach().abs().max())
+    )
+    for g_fast, g_plain in zip(fast_grads, plain_grads, strict=True):
+        torch.testing.assert_close(
+            g_fast, g_plain, rtol=1e-10, atol=1e-10 * float(g_plain.abs().max())
+        )
+
+
+def test_trimmed_margins_are_exact_for_every_frame_size():
+    """The band arithmetic (pooling phase, ceil mode, odd sizes, frames smaller than a pool
+    cell) over every height 1..96 and a spread of widths."""
+    torch.manual_seed(0)
+    net = random_biases(FCN32s(2, 1 / 64)).double()
+    with torch.no_grad():
+        for h in range(1, 97):
+            x = torch.randn(1, 2, h, 1 + (7 * h) % 61, dtype=torch.float64)
+            plain = set_fast_path(net, False).features(x)
+            fast = set_fast_path(net, True).features(x)
+            assert fast.shape == plain.shape, h
+            torch.testing.assert_close(fast, plain, rtol=1e-12, atol=1e-12, msg=f"height {h}")
+
+
+def test_the_margins_are_trimmed_where_they_cost_most():
+    """At the cpu profile's 135 x 240 the first block works on 147 x 254 maps, not 333 x 438,
+    and the full maps are back before block 4, where the frame's reach meets the border's."""
+    net = FCN32s(3, 1 / 32)
+    seen = {}
+
+    def record(module, inputs, output):
+        seen[module] = tuple(inputs[0].shape[-2:])
+
+    for name in ("conv1_2", "conv2_2", "conv3_3", "conv4_1"):
+        getattr(net, name).register_forward_hook(record)
+    with torch.no_grad():
+        net(torch.randn(1, 3, 135, 240))
+    assert seen[net.conv1_2] == (147, 254)
+    assert seen[net.conv2_2] == (85, 139)  # full: 167 x 219
+    assert seen[net.conv3_3] == (60, 86)  # full: 84 x 110
+    assert seen[net.conv4_1] == (42, 55)  # the full pool3 map
+    _, (top, bottom) = axis_plan(135, BLOCK_SHAPES)[0]
+    assert (PAD - top, PAD - bottom) == (8, 6)  # of 100: the odd height keeps pool1's phase
+
+
+def test_separable_upscore_is_the_transposed_convolution_cropped():
+    up = Upscore().double()
+    for shape, size in [((5, 8), (135, 240)), ((1, 1), (1, 1)), ((3, 2), (40, 20))]:
+        score = torch.randn(2, 2, *shape, dtype=torch.float64)
+        up.fast_path = False
+        plain = up(score, size)
+        up.fast_path = True
+        torch.testing.assert_close(up(score, size), plain, rtol=1e-12, atol=1e-12)
+
+
+def test_place_keeps_the_matmul_head_nchw():
+    net = place(FCN32s(3, 1 / 32), "cpu", torch.channels_last)
+    assert net.conv3_2.weight.is_contiguous(memory_format=torch.channels_last)
+    assert not net.conv3_2.weight.is_contiguous()
+    assert net.fc6.weight.is_contiguous() and net.score_fr.weight.is_contiguous()
+    plain = place(set_fast_path(FCN32s(3, 1 / 32), False), "cpu", torch.channels_last)
+    assert not plain.fc6.weight.is_contiguous()  # the plain conv reads it channels-last
+
+
+@pytest.mark.parametrize(("fusion", "modality"), [("none", "rgb"), ("mid", "hha")])
+def test_fast_path_trains_to_the_plain_losses(fusion, modality):
+    channels = [3] if fusion == "none" else [3, 3]
+    losses = []
+    for fast in (False, True):
+        cfg = train_config(fusion, modality, 3, 1e-3, "adam")
+        cfg.train.fast_path = fast
+        cfg.train.channels_last = True
+        torch.manual_seed(0)
+        net = build_model(cfg)
+        result = train(net, frames(0, 6, channels), frames(1, 2, channels), cfg, 0, progress=False)
+        losses.append([loss for _, loss in result.train_history])
+    torch.testing.assert_close(losses[1], losses[0], rtol=1e-4, atol=0)
