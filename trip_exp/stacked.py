@@ -25,6 +25,7 @@ from torch import nn
 from torch.func import functional_call
 
 from .data.dataset import Sample
+from .models import place
 from .progress import bar as progress_bar
 from .train import (
     TrainResult,
@@ -107,7 +108,7 @@ def train_stacked(
                 )
     device, fmt = resolve_device(first.device), torch.contiguous_format  # vmap's own layout
     for m in models:
-        m.to(device, memory_format=fmt).train()
+        place(m, device, fmt).train()
     amp, iterations, val_every = bool(first.amp), int(first.iterations), int(first.val_every)
     pixels = int(train_sets[0][0].target.numel())
     optimisers = [

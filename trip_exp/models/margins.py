@@ -1,13 +1,13 @@
 """FCN-32s features computed without most of conv1_1's 100-pixel zero margin, exactly.
 
 FCN pads its input by 100 so that any size gives a full score map; at the cpu profile that
-makes the first blocks' maps 4.5x the frame's area (333 x 438 for 135 x 240). Away from the
+makes the first block's maps 4.5x the frame's area (333 x 438 for 135 x 240). Away from the
 frame and from the map's own border every row of the margin is the same row, and every column
 the same column: a convolution or pooling of identical rows gives identical rows. So before
-each layer the margin bands are cut down to the few rows the layer needs and, where a band
-would vanish, copies of one of its rows are put back, until the full map is restored where the
-frame's reach meets the border's (conv4_3 at this depth). Every value equals the full
-computation's; only float rounding of the summed gradients differs.
+each block the margin bands are cut down to the few rows the block needs and, where a band
+would run out, copies of one of its rows are put back. Where the frame's reach meets the
+border's (block 4 at the cpu profile), the full map is restored. Every value equals the full
+computation's; only the float rounding of the summed gradients differs.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def _pool(band: Band, n: int) -> Band:
     """Rows of a 2x2 stride-2 ceil-mode pooling's output that see only band rows."""
     start = -(-band[0] // 2)
     stop = start
-    while 2 * stop + 1 < n + 1 and min(2 * stop + 2, n) <= band[1]:
+    while 2 * stop < n and min(2 * stop + 2, n) <= band[1]:
         stop += 1
     return start, stop
 

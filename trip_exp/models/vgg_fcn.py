@@ -8,7 +8,7 @@ scales every hidden channel count (1.0 = the paper's 134M parameters).
 `fast_path` (`train.fast_path`, on by default) computes the same function with less work:
 conv1_1's zero margins trimmed (margins.py), the head's convolutions on their few pixels as
 matmuls, and the bilinear upsampling as two matmuls that make only the cropped pixels. The
-values equal the plain computation's up to float rounding (tests/test_models.py).
+values equal the plain computation's up to float rounding (tests/test_fast_path.py).
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ class Upscore(nn.ConvTranspose2d):
         self.fast_path = True
 
     def forward(self, score: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-        if self.fast_path:  # separable: rows then columns, only the pixels the crop keeps
+        if self.fast_path:  # separable (the kernel is fixed): only the pixels the crop keeps
             h, w = size
             rows = upsampling_matrix(score.shape[-2], h).to(score)
             cols = upsampling_matrix(score.shape[-1], w).to(score)
