@@ -6,13 +6,14 @@ the machine's measured fp32 matmul peak and each arrangement's peak memory. GFLO
 plain net's FLOPs, the work every mode does the equivalent of; the header also gives the fast
 path's own count.
 
-    python benchmarks/train.py                 # cpu profile (about 3 minutes on 2 cores)
-    python benchmarks/train.py --paper         # and the paper profile (a few minutes more)
+    python benchmarks/train.py                 # cpu profile (about 4 minutes on 2 cores)
+    python benchmarks/train.py --paper         # and the paper profile (about 10 minutes more)
 
 Every figure runs `trip_exp.train.train` / `trip_exp.stacked.train_stacked` themselves on
 frames of the profile's input size, in a fresh process each (so peak memory is its own).
 "2 jobs x 1 thread" is how `dvc repro` runs on 2 cores: two processes side by side, their
-throughputs added.
+throughputs added. The modes take turns for `--repeats` rounds and each shows its best round;
+"spread" is how much slower its worst round was (the machine's noise).
 """
 
 from __future__ import annotations
@@ -150,6 +151,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--paper", action="store_true", help="also the paper profile")
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument(
+        "--repeats", type=int, default=3, help="rounds per mode at the cpu profile (best kept)"
+    )
     p.add_argument("--worker", nargs=4, help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
@@ -177,15 +181,23 @@ def main() -> None:
         )
         print(
             f"{'arrangement':<22} {'mode':<16} {'s/net-it':>9} {'net-it/s':>9} "
-            f"{'GFLOP/s':>8} {'% peak':>7} {'vs plain':>9} {'peak MB':>8}"
+            f"{'GFLOP/s':>8} {'% peak':>7} {'vs plain':>9} {'peak MB':>8} {'spread':>8}"
         )
         rows = [(j, t) for j, t in arrangements if profile == "cpu" or j == 1]
         if profile == "paper" and args.device == "cpu":
             rows = [(1, min(2, cores))]
+        repeats = args.repeats if profile == "cpu" else 1
         for jobs, threads in rows:
+            # The modes take turns, `repeats` rounds, and each keeps its best round: on a shared
+            # machine a neighbour's load then slows a round of every mode, not one mode's only.
+            rounds = [
+                {mode: run_workers(profile, mode, threads, jobs, args.device) for mode in MODES}
+                for _ in range(repeats)
+            ]
             base = None
             for mode in MODES:
-                r = run_workers(profile, mode, threads, jobs, args.device)
+                r = max((rnd[mode] for rnd in rounds), key=lambda x: x["rate"])
+                spread = min(rnd[mode]["rate"] for rnd in rounds) / r["rate"]
                 base = base or r["rate"]
                 gflops = r["rate"] * flops / 1e9
                 peak = peaks[min(jobs * threads, max(peaks))]
@@ -194,7 +206,7 @@ def main() -> None:
                 print(
                     f"{label:<22} {shown:<16} {1 / r['rate']:>9.4f} {r['rate']:>9.2f} "
                     f"{gflops:>8.2f} {100 * gflops / peak:>6.1f}% {r['rate'] / base:>8.2f}x "
-                    f"{r['peak_mb']:>8.0f}",
+                    f"{r['peak_mb']:>8.0f} {100 * (1 - spread):>7.0f}%",
                     flush=True,
                 )
 

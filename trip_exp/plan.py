@@ -16,17 +16,17 @@ import sys
 from omegaconf import DictConfig
 
 # Seconds per training iteration (validation included) of each approach, and per pretraining
-# iteration, as `dvc repro` measured them for the committed results (96726cb, channels-last):
-# 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none job alone (the
-# others there come from the store's own runs, or show no estimate).
+# iteration, as `dvc repro` measured them for the committed results (9e319eb, channels-last and
+# the fast path): 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none
+# job alone (the others there come from the store's own runs, or show no estimate).
 MEASURED = {
     "cpu": {
-        "none": 0.047,
-        "early": 0.051,
-        "mid": 0.080,
-        "late_prop": 0.094,
-        "tripnet": 0.54,
-        "pretrain": 0.050,
+        "none": 0.032,
+        "early": 0.031,
+        "mid": 0.045,
+        "late_prop": 0.065,
+        "tripnet": 0.55,
+        "pretrain": 0.025,
     },
     "smoke": {"none": 0.019},
 }
