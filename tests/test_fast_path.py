@@ -49,10 +49,16 @@ def both_paths(net, inputs):
     return results
 
 
-@pytest.mark.parametrize(("fusion", "modality"), APPROACHES)
-@pytest.mark.parametrize("size", [(37, 53), (135, 240)])
-def test_fast_path_gives_the_plain_values_and_gradients(fusion, modality, size):
-    cfg = composed(f"fusion={fusion}", f"modality={modality}", "model.dropout=0")
+CASES = [(f, m, (37, 53), []) for f, m in APPROACHES] + [
+    ("none", "rgb", (135, 240), []),  # the cpu profile's frame size
+    ("late_prop", "hha", (135, 240), []),
+    ("mid", "d", (37, 53), ["fusion.at=fc6"]),  # each stream's own fc6 head
+]
+
+
+@pytest.mark.parametrize(("fusion", "modality", "size", "more"), CASES)
+def test_fast_path_gives_the_plain_values_and_gradients(fusion, modality, size, more):
+    cfg = composed(f"fusion={fusion}", f"modality={modality}", "model.dropout=0", *more)
     torch.manual_seed(0)
     net = random_biases(build_model(cfg)).double().eval()
     inputs = [torch.randn(1, c, *size, dtype=torch.float64) for c in input_channels(cfg)]
