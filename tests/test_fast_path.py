@@ -127,16 +127,54 @@ def test_place_keeps_the_matmul_head_nchw():
     assert not plain.fc6.weight.is_contiguous()  # the plain conv reads it channels-last
 
 
+def test_dropout_drops_the_same_units_on_every_path_and_layout():
+    """Dropout draws its mask in memory order: the plain fc6 output is channels-last under
+    `train.channels_last`, the fast path's is NCHW; both must drop the same units."""
+    net = FCN32s(3, 1 / 32).train()
+    x = torch.randn(1, 3, 40, 56)
+    outs = []
+    nchw, cl = torch.contiguous_format, torch.channels_last
+    for fast, fmt in [(False, nchw), (False, cl), (True, cl), (True, nchw)]:
+        place(set_fast_path(net, fast), "cpu", fmt)
+        torch.manual_seed(0)
+        with torch.no_grad():
+            outs.append(net(x.contiguous(memory_format=fmt)))
+    for out in outs[1:]:
+        torch.testing.assert_close(out, outs[0], rtol=1e-4, atol=1e-4 * float(outs[0].abs().max()))
+
+
 @pytest.mark.parametrize(("fusion", "modality"), [("none", "rgb"), ("mid", "hha")])
 def test_fast_path_trains_to_the_plain_losses(fusion, modality):
+    """With dropout on, as every profile trains: the plain loop as before issue 17 (NCHW),
+    channels-last, and the fast path give the same 20 losses to float tolerance."""
     channels = [3] if fusion == "none" else [3, 3]
     losses = []
-    for fast in (False, True):
+    for channels_last, fast in [(False, False), (True, False), (True, True)]:
         cfg = train_config(fusion, modality, 3, 1e-3, "adam")
-        cfg.train.fast_path = fast
-        cfg.train.channels_last = True
+        cfg.model.dropout = cfg.fusion.shared_dropout = 0.5
+        cfg.train.fast_path, cfg.train.channels_last = fast, channels_last
         torch.manual_seed(0)
         net = build_model(cfg)
         result = train(net, frames(0, 6, channels), frames(1, 2, channels), cfg, 0, progress=False)
         losses.append([loss for _, loss in result.train_history])
-    torch.testing.assert_close(losses[1], losses[0], rtol=1e-4, atol=0)
+    for other in losses[1:]:
+        torch.testing.assert_close(other, losses[0], rtol=1e-3, atol=0)
+
+
+def test_a_layer_the_fast_path_does_not_fit_is_refused():
+    net = FCN32s(3, 1 / 32)
+    net.conv2_1.padding = (2, 2)
+    with pytest.raises(ValueError, match=r"conv.*train.fast_path=false"):
+        net(torch.randn(1, 3, 20, 20))
+    assert set_fast_path(net, False)(torch.randn(1, 3, 20, 20)).shape == (1, 2, 20, 20)
+
+
+def test_an_upscore_that_is_not_bilinear_runs_as_its_convolution():
+    up = Upscore()
+    with torch.no_grad():
+        up.weight.mul_(torch.rand_like(up.weight))
+    place(up, "cpu", torch.contiguous_format)
+    score = torch.randn(1, 2, 5, 8)
+    fast = up(score, (135, 240))
+    up.fast_path = False
+    torch.testing.assert_close(fast, up(score, (135, 240)))

@@ -164,6 +164,9 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "width": float(cfg.model.width),
         "dropout": float(cfg.model.dropout),
         "classes": list(CLASSES),
+        # how it is computed: the same net, other float rounding, so other bits
+        "channels_last": bool(cfg.train.channels_last),
+        "fast_path": bool(cfg.train.fast_path),
     }
 
 

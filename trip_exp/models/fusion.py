@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .vgg_fcn import FC_CHANNELS, N_CLASSES, FCN32s, Upscore, head, msra_, scaled
+from .vgg_fcn import FC_CHANNELS, N_CLASSES, FCN32s, Upscore, dropout, head, msra_, scaled
 
 
 class EarlyFusion(FCN32s):
@@ -84,8 +84,8 @@ class MidFusion(TwoStream):
         size = colour.shape[-2:]
         h = torch.cat(self.streams(colour, other), dim=1)
         if self.at == "pool5":
-            h = self.drop6(self.relu6(head(self, self.fc6, h)))
-        h = self.drop7(self.relu7(head(self, self.fc7, h)))
+            h = dropout(self.drop6, self.relu6(head(self, self.fc6, h)))
+        h = dropout(self.drop7, self.relu7(head(self, self.fc7, h)))
         return self.upscore(head(self, self.score_fr, h), size)
 
 

@@ -91,9 +91,36 @@ def conv_by_matmul(conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
     return out.view(n, conv.out_channels, h - kh + 1, w - kw + 1)
 
 
+def dropout(layer: nn.Dropout, x: torch.Tensor) -> torch.Tensor:
+    """`layer` on `x` made NCHW: dropout draws its mask in memory order, so a channels-last
+    fc6 output (the plain convolution's) and an NCHW one (the fast path's matmul) would
+    otherwise drop different units for the same seed."""
+    return layer(x.contiguous())
+
+
 def head(net: nn.Module, conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
     """One of `net`'s fc6, fc7 or score_fr: by matmul on the fast path."""
-    return conv_by_matmul(conv, x) if net.fast_path else conv(x)
+    if not net.fast_path:
+        return conv(x)
+    _fits(conv, conv.kernel_size, 0)
+    return conv_by_matmul(conv, x)
+
+
+def _fits(conv: nn.Conv2d, kernel, padding: int) -> None:
+    """The fast path computes these layers its own way: refuse one it does not fit (a layer
+    changed in `FCN32s.__init__`) instead of computing another net."""
+    if (conv.kernel_size, conv.stride, conv.dilation, conv.groups, conv.padding_mode) != (
+        tuple(kernel),
+        (1, 1),
+        (1, 1),
+        1,
+        "zeros",
+    ) or conv.padding != (padding, padding):
+        raise ValueError(
+            f"train.fast_path assumes a {kernel[0]}x{kernel[1]} stride-1 convolution padded by "
+            f"{padding} with zeros, not {conv}: update models/margins.py and vgg_fcn.py, or "
+            "set train.fast_path=false"
+        )
 
 
 def place(net: nn.Module, device, fmt: torch.memory_format) -> nn.Module:
@@ -104,6 +131,9 @@ def place(net: nn.Module, device, fmt: torch.memory_format) -> nn.Module:
     for m in net.modules():
         if isinstance(m, FCN32s):
             m.memory_format = fmt
+        if isinstance(m, Upscore):
+            bilinear = bilinear_kernel(m.in_channels, m.kernel_size[0]).to(m.weight)
+            m.separable = torch.equal(m.weight, bilinear)
         if getattr(m, "fast_path", False):
             for name in HEAD_LAYERS:
                 if isinstance(layer := getattr(m, name, None), nn.Conv2d):
@@ -127,10 +157,11 @@ class Upscore(nn.ConvTranspose2d):
         with torch.no_grad():
             self.weight.copy_(bilinear_kernel(n_classes, 64))
         self.weight.requires_grad_(False)
+        self.separable = True  # the bilinear kernel is; `place` checks the loaded one
         self.fast_path = True
 
     def forward(self, score: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-        if self.fast_path:  # separable (the kernel is fixed): only the pixels the crop keeps
+        if self.fast_path and self.separable:  # only the pixels the crop keeps
             h, w = size
             rows = upsampling_matrix(score.shape[-2], h).to(score)
             cols = upsampling_matrix(score.shape[-1], w).to(score)
@@ -202,7 +233,17 @@ class FCN32s(nn.Module):
         for k, block in enumerate(FEATURE_BLOCKS):
             if k:
                 x = adjust(adjust(x, 2, *rows[k], fmt), 3, *cols[k], fmt)
-            for name, kind, _ in block:
+            for name, kind, pad in block:
+                layer = getattr(self, name)
+                if kind == "conv":
+                    _fits(layer, (3, 3), PAD if name == "conv1_1" else pad)
+                elif (layer.kernel_size, layer.stride, layer.padding, layer.ceil_mode) != (
+                    2,
+                    2,
+                    0,
+                    True,
+                ):
+                    raise ValueError(f"train.fast_path assumes {name} is 2x2/2 ceil, not {layer}")
                 x = self._layer(name, kind, x, padded=name == "conv1_1")
         return adjust(adjust(x, 2, *rows[-1], fmt), 3, *cols[-1], fmt)
 
@@ -221,8 +262,8 @@ class FCN32s(nn.Module):
         h = self.features(x)
         if self.upto == "pool5":
             return h
-        h = self.drop6(self.relu6(head(self, self.fc6, h)))
+        h = dropout(self.drop6, self.relu6(head(self, self.fc6, h)))
         if self.upto == "fc6":
             return h
-        h = self.drop7(self.relu7(head(self, self.fc7, h)))
+        h = dropout(self.drop7, self.relu7(head(self, self.fc7, h)))
         return self.upscore(head(self, self.score_fr, h), size)

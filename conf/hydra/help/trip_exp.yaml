@@ -10,9 +10,9 @@ header: |
 footer: |
   == Profiles (profile=...) ==
     smoke  seconds per job, for tests (tiny nets, a 60 x 96 twin)
-    cpu    the default: small nets pretrained on the synthetic twin first; Table I in about
-           40 min on a 2-core laptop CPU (`dvc repro`, 2 jobs side by side), a single approach
-           a few minutes; `dry_run=true` estimates a command from the runs you already made
+    cpu    the default: small nets pretrained on the synthetic twin first; Tables I and II
+           in about 20 min on a 2-core laptop CPU (`dvc repro`, 2 jobs side by side), a single
+           approach a few minutes; `dry_run=true` estimates a command from the runs you made
     paper  the paper's setting: 540 x 960, VGG16 at width 1, Caffe SGD; needs a GPU and the
            NYUDv2 weights (model.weights.rgb=... model.weights.hha=...); not measured here
 
@@ -24,6 +24,11 @@ footer: |
     python -m trip_exp +sweep=table1 dry_run=true                   # what would run, how long
     python -m trip_exp data=trip_dataset data.root=/path/to/K2      # the real data set
     mlflow ui --backend-store-uri sqlite:///<project>/mlflow.db --workers 1   # 127.0.0.1:5000
+
+  How a net is computed (the same numbers, other float rounding; README "Training speed"):
+    train.fast_path=false     the plain FCN computation (no trimmed margins, no matmul head)
+    train.channels_last=false NCHW activations; both false: the training before issue 17
+    train.stack=folds         an approach's folds as one stacked net (default: on CUDA only)
 
   Sweeps: sweeps/README.md. Powered by Hydra (https://hydra.cc); --hydra-help for its flags.
 template: |
