@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -117,10 +116,20 @@ def worker(profile: str, mode: str, threads: int, device: str) -> dict:
         start = time.perf_counter()
         train(models[0], frames, [], cfg, 0, progress=False)
     seconds = (time.perf_counter() - start) / (iterations * nets)
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak_mb = resident_peak_mb()
     if device.startswith("cuda"):
         peak_mb = torch.cuda.max_memory_allocated() / 2**20
     return {"seconds": seconds, "peak_mb": peak_mb}
+
+
+def resident_peak_mb() -> float:
+    """This process's peak resident memory. `ru_maxrss` would not do: a child started by
+    fork and exec reports its parent's peak when that is higher (Linux keeps it)."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
 
 
 def run_workers(profile: str, mode: str, threads: int, jobs: int, device: str) -> dict:
