@@ -70,12 +70,16 @@ def bilinear_kernel(channels: int, size: int) -> torch.Tensor:
 
 
 @lru_cache(maxsize=64)
-def upsampling_matrix(n_in: int, n_out: int, size: int = 64, stride: int = 32) -> torch.Tensor:
-    """n_out x n_in: one axis of `Upscore` as a matrix, the crop included. Output pixel y takes
-    filter tap y + offset - stride * i of input pixel i."""
+def upsampling_matrix(
+    n_in: int, n_out: int, device: torch.device, dtype: torch.dtype, size=64, stride=32
+) -> torch.Tensor:
+    """n_out x n_in: one axis of `Upscore` as a matrix, the crop included, made once per size,
+    device and dtype (not copied to the device on every forward). Output pixel y takes filter
+    tap y + offset - stride * i of input pixel i."""
     taps = torch.arange(n_out)[:, None] + CROP_OFFSET - stride * torch.arange(n_in)[None, :]
     inside = (taps >= 0) & (taps < size)
-    return torch.where(inside, bilinear_filter(size)[taps.clamp(0, size - 1)], 0.0).float()
+    matrix = torch.where(inside, bilinear_filter(size)[taps.clamp(0, size - 1)], 0.0).float()
+    return matrix.to(device=device, dtype=dtype)
 
 
 HEAD_LAYERS = ("fc6", "fc7", "score_fr")
@@ -102,24 +106,24 @@ def head(net: nn.Module, conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
     """One of `net`'s fc6, fc7 or score_fr: by matmul on the fast path."""
     if not net.fast_path:
         return conv(x)
-    _fits(conv, conv.kernel_size, 0)
+    _fits(conv, padding=0)  # any kernel: the matmul takes its patches
     return conv_by_matmul(conv, x)
 
 
-def _fits(conv: nn.Conv2d, kernel, padding: int) -> None:
+def _fits(layer: nn.Module, padding: int, kernel: tuple[int, int] | None = None) -> None:
     """The fast path computes these layers its own way: refuse one it does not fit (a layer
-    changed in `FCN32s.__init__`) instead of computing another net."""
-    if (conv.kernel_size, conv.stride, conv.dilation, conv.groups, conv.padding_mode) != (
-        tuple(kernel),
-        (1, 1),
-        (1, 1),
-        1,
-        "zeros",
-    ) or conv.padding != (padding, padding):
+    changed in `FCN32s.__init__`) instead of computing another net. Convolutions: stride 1,
+    zero `padding`, and `kernel` if given; poolings: 2x2, stride 2, ceil mode."""
+    if isinstance(layer, nn.MaxPool2d):
+        fits = (layer.kernel_size, layer.stride, layer.padding, layer.ceil_mode) == (2, 2, 0, True)
+    else:
+        shape = (layer.stride, layer.dilation, layer.groups, layer.padding_mode, layer.padding)
+        fits = shape == ((1, 1), (1, 1), 1, "zeros", (padding, padding))
+        fits = fits and kernel in (None, layer.kernel_size)
+    if not fits:
         raise ValueError(
-            f"train.fast_path assumes a {kernel[0]}x{kernel[1]} stride-1 convolution padded by "
-            f"{padding} with zeros, not {conv}: update models/margins.py and vgg_fcn.py, or "
-            "set train.fast_path=false"
+            f"train.fast_path does not fit {layer} (models/margins.py plans 3x3 stride-1 "
+            "convolutions and 2x2 ceil poolings): update it, or set train.fast_path=false"
         )
 
 
@@ -163,8 +167,8 @@ class Upscore(nn.ConvTranspose2d):
     def forward(self, score: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         if self.fast_path and self.separable:  # only the pixels the crop keeps
             h, w = size
-            rows = upsampling_matrix(score.shape[-2], h).to(score)
-            cols = upsampling_matrix(score.shape[-1], w).to(score)
+            rows = upsampling_matrix(score.shape[-2], h, score.device, score.dtype)
+            cols = upsampling_matrix(score.shape[-1], w, score.device, score.dtype)
             return rows @ score @ cols.T
         up = super().forward(score)
         h, w = size
@@ -234,16 +238,7 @@ class FCN32s(nn.Module):
             if k:
                 x = adjust(adjust(x, 2, *rows[k], fmt), 3, *cols[k], fmt)
             for name, kind, pad in block:
-                layer = getattr(self, name)
-                if kind == "conv":
-                    _fits(layer, (3, 3), PAD if name == "conv1_1" else pad)
-                elif (layer.kernel_size, layer.stride, layer.padding, layer.ceil_mode) != (
-                    2,
-                    2,
-                    0,
-                    True,
-                ):
-                    raise ValueError(f"train.fast_path assumes {name} is 2x2/2 ceil, not {layer}")
+                _fits(getattr(self, name), PAD if name == "conv1_1" else pad, (3, 3))
                 x = self._layer(name, kind, x, padded=name == "conv1_1")
         return adjust(adjust(x, 2, *rows[-1], fmt), 3, *cols[-1], fmt)
 
