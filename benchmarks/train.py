@@ -1,12 +1,13 @@
 """Training throughput: seconds per net-iteration of the plain loop (NCHW, the plain
 computation: as before `train.channels_last` and `train.fast_path`), with channels-last, with
-channels-last and the fast path (the defaults), and K such nets stacked in one step
-(`train.stack=folds`), side by side, at the cpu and paper profiles; with the achieved GFLOP/s,
-the machine's measured fp32 matmul peak and each arrangement's peak memory. GFLOP/s counts the
-plain net's FLOPs, the work every mode does the equivalent of; the header also gives the fast
-path's own count.
+channels-last and the fast path (the defaults), K such nets stacked in one step
+(`train.stack=folds`) and, on CPU, the fast path under bf16 autocast (`train.amp=true`: other
+rounding, not the default), side by side, at the cpu and paper profiles; with the achieved
+GFLOP/s, the machine's measured fp32 matmul peak and each arrangement's peak memory. GFLOP/s
+counts the plain net's FLOPs, the work every mode does the equivalent of; the header also
+gives the fast path's own count.
 
-    python benchmarks/train.py                 # cpu profile (about 4 minutes on 2 cores)
+    python benchmarks/train.py                 # cpu profile (about 6 minutes on 2 cores)
     python benchmarks/train.py --paper         # and the paper profile (about 10 minutes more)
 
 Every figure runs `trip_exp.train.train` / `trip_exp.stacked.train_stacked` themselves on
@@ -28,12 +29,14 @@ import time
 import torch
 
 PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked
-# mode: (train.channels_last, train.fast_path, stacked)
+# mode: (train.channels_last, train.fast_path, stacked, train.amp on CPU); on CUDA every mode
+# runs with train.amp (bf16 autocast), so the last mode is the third there
 MODES = {
-    "plain": (False, False, False),
-    "channels_last": (True, False, False),
-    "fast_path": (True, True, False),
-    "stacked": (True, True, True),
+    "plain": (False, False, False, False),
+    "channels_last": (True, False, False, False),
+    "fast_path": (True, True, False, False),
+    "stacked": (True, True, True, False),
+    "fast_path_bf16": (True, True, False, True),
 }
 
 
@@ -68,8 +71,9 @@ def config(profile: str, mode: str, iterations: int, device: str):
     overrides = [f"profile={profile}", "fusion=none", "modality=rgb", "model.init=msra"]
     overrides += ["optimiser=adam", f"train.iterations={iterations}"]
     overrides += [f"train.val_every={iterations}", f"train.device={device}"]
-    channels_last, fast, _ = MODES[mode]
-    overrides += [f"train.amp={device.startswith('cuda')}", f"train.channels_last={channels_last}"]
+    channels_last, fast, _, amp = MODES[mode]
+    amp = amp or device.startswith("cuda")
+    overrides += [f"train.amp={amp}", f"train.channels_last={channels_last}"]
     overrides += [f"train.fast_path={fast}"]
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         return compose("config", overrides)
@@ -178,6 +182,7 @@ def main() -> None:
         + ", ".join(f"{v:.0f} GFLOP/s on {t} thread(s)" for t, v in peaks.items())
     )
     arrangements = [(1, 1), (2, 1), (1, 2)] if args.device == "cpu" else [(1, 1)]
+    modes = [m for m in MODES if args.device == "cpu" or not MODES[m][3]]
     for profile in ["cpu", "paper"] if args.paper else ["cpu"]:
         flops, fast = flops_per_step(profile), flops_per_step(profile, "fast_path")
         iterations, k = PROFILES[profile]
@@ -200,11 +205,11 @@ def main() -> None:
             # The modes take turns, `repeats` rounds, and each keeps its best round: on a shared
             # machine a neighbour's load then slows a round of every mode, not one mode's only.
             rounds = [
-                {mode: run_workers(profile, mode, threads, jobs, args.device) for mode in MODES}
+                {mode: run_workers(profile, mode, threads, jobs, args.device) for mode in modes}
                 for _ in range(repeats)
             ]
             base = None
-            for mode in MODES:
+            for mode in modes:
                 r = max((rnd[mode] for rnd in rounds), key=lambda x: x["rate"])
                 spread = min(rnd[mode]["rate"] for rnd in rounds) / r["rate"]
                 base = base or r["rate"]

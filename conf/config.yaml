@@ -23,7 +23,7 @@ train:
   iterations: ???   # set by the profile
   val_every: ???
   device: auto      # cuda when there is one, else cpu
-  amp: false        # bfloat16 autocast, on CUDA only
+  amp: false        # bfloat16 autocast, CUDA or CPU (AMX/AVX512-BF16): faster, other rounding
   threads: null     # torch CPU threads per job (1 with hydra/launcher=joblib on 2 cores)
   channels_last: true   # NHWC activations: faster on CPU and GPU (benchmarks/train.py)
   fast_path: true       # the same nets with less work: FCN's zero margins trimmed, its head and

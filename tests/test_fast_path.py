@@ -12,8 +12,9 @@ from test_stacked import frames
 
 from trip_exp.config import CONF_DIR, options
 from trip_exp.models import FCN32s, build_model, input_channels, place, set_fast_path
-from trip_exp.models.margins import PAD, axis_plan
+from trip_exp.models.margins import PAD, adjust, axis_plan
 from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
+from trip_exp.pretrain import spec
 from trip_exp.train import train
 
 APPROACHES = [
@@ -178,3 +179,64 @@ def test_an_upscore_that_is_not_bilinear_runs_as_its_convolution():
     fast = up(score, (135, 240))
     up.fast_path = False
     torch.testing.assert_close(fast, up(score, (135, 240)))
+
+
+def rows_of(n: int, plan) -> list[int]:
+    """Which input row each output row of an `adjust` step is: the reference gather."""
+    (bands, (top, bottom)), rows, at = plan, [], 0
+    for (start, _), delta in zip(bands, (top, bottom), strict=True):
+        rows += list(range(at, start)) + [start] * max(-delta, 0)
+        at = start + max(delta, 0)
+    return rows + list(range(at, n))
+
+
+@pytest.mark.parametrize("fmt", [torch.contiguous_format, torch.channels_last])
+def test_adjusted_maps_and_their_gradients_are_the_gathered_rows(fmt):
+    """Every block boundary of the cpu profile's frame: `adjust` equals gathering the kept
+    and copied rows, its gradient equals the gather's (a copied row gets the sum of its
+    copies'), and both stay in the map's memory format (no copy in the pooling before)."""
+    h, w = 135, 240
+    rows, cols = axis_plan(h, BLOCK_SHAPES), axis_plan(w, BLOCK_SHAPES)
+    checked = 0
+    for k in range(1, len(rows)):
+        (r_bands, r_step), (c_bands, c_step) = rows[k], cols[k]
+        if r_step == c_step == (0, 0):
+            continue
+        n_r, n_c = r_bands[1][1] + 3, c_bands[1][1] + 3  # any map reaching past the bands
+        torch.manual_seed(k)
+        x = torch.randn(1, 5, n_r, n_c, dtype=torch.float64).contiguous(memory_format=fmt)
+        x.requires_grad_()
+        out = adjust(x, rows[k], cols[k], fmt)
+        ref = x[:, :, rows_of(n_r, rows[k])][:, :, :, rows_of(n_c, cols[k])]
+        torch.testing.assert_close(out, ref, rtol=0, atol=0)
+        assert out.is_contiguous(memory_format=fmt)
+        upstream = torch.randn_like(ref)
+        (g,) = torch.autograd.grad(out, x, upstream)
+        (g_ref,) = torch.autograd.grad(ref, x, upstream)
+        torch.testing.assert_close(g, g_ref, rtol=1e-12, atol=1e-12)
+        assert g.is_contiguous(memory_format=fmt)
+        checked += 1
+    assert checked >= 3  # blocks 2 and 3 cut, block 4 puts back
+
+
+def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
+    """`train.amp=true` on CPU: bf16 autocast reaches the convolutions, the losses stay near
+    fp32's (other rounding, same net), and a pretrained net made so is cached apart."""
+    seen = []
+    losses = []
+    for amp in (False, True):
+        cfg = train_config("none", "rgb", 3, 1e-3, "adam")
+        cfg.train.amp = amp
+        torch.manual_seed(0)
+        net = build_model(cfg)
+        record = lambda m, i, o, amp=amp: seen.append((amp, o.dtype))  # noqa: E731
+        hook = net.conv3_1.register_forward_hook(record)
+        result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), cfg, 0, progress=False)
+        hook.remove()
+        losses.append([loss for _, loss in result.train_history])
+    assert {dtype for amp, dtype in seen if amp} == {torch.bfloat16}
+    assert {dtype for amp, dtype in seen if not amp} == {torch.float32}
+    torch.testing.assert_close(losses[1], losses[0], rtol=0.05, atol=0)
+    assert losses[1] != losses[0]
+    cfg = composed("train.amp=true")
+    assert spec(cfg, "rgb")["amp"] and not spec(composed(), "rgb")["amp"]

@@ -167,6 +167,7 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         # how it is computed: the same net, other float rounding, so other bits
         "channels_last": bool(cfg.train.channels_last),
         "fast_path": bool(cfg.train.fast_path),
+        "amp": bool(cfg.train.amp),
     }
 
 

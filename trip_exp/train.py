@@ -9,8 +9,10 @@ weight decay; the bilinear upsampling is frozen (requires_grad False) and left o
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -143,8 +145,22 @@ def validate(
 
 
 def autocast(device: torch.device, amp: bool):
-    enabled = amp and device.type == "cuda"
-    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
+    """`train.amp`: bfloat16 autocast, on CUDA and on CPU (oneDNN's AMX or AVX512-BF16
+    kernels; 1.2x per step on Sapphire Rapids, benchmarks/train.py). Other float rounding,
+    so other numbers than fp32's: off by default."""
+    if amp and device.type == "cpu":
+        _check_cpu_bf16()
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp)
+
+
+@functools.cache
+def _check_cpu_bf16() -> None:
+    if not torch.ops.mkldnn._is_mkldnn_bf16_supported():
+        warnings.warn(
+            "train.amp=true on a CPU without native bfloat16 (AVX512-BF16 or AMX): "
+            "the emulated kernels are slower than fp32; set train.amp=false",
+            stacklevel=3,
+        )
 
 
 def _check(loss: float, iteration: int, what: str) -> None:

@@ -104,19 +104,91 @@ def _shrink(bands: list[Band], step) -> list[Band]:
     return [(a0, b0 - top), (a1 - top, b1 - top - bottom)]
 
 
-def adjust(x: torch.Tensor, dim: int, bands, step, fmt=torch.contiguous_format) -> torch.Tensor:
-    """Cut `step[s]` rows from the start of band s, or put back -step[s] copies of its first
-    row, in one concatenation along `dim`. `fmt` is x's memory format: the copies are made in
-    it, so the result keeps it (vmap cannot be asked for it)."""
+def adjust(x: torch.Tensor, rows, cols, fmt=torch.contiguous_format) -> torch.Tensor:
+    """x (N x C x H x W) with its margin bands adjusted along H by `rows` and along W by
+    `cols`, each an `axis_plan` entry (bands, step): cut step[s] rows from the start of band
+    s, or put back -step[s] copies of its first row. `fmt` is x's memory format: the result
+    and its gradient keep it (vmap cannot be asked for it)."""
+    if rows[1] == cols[1] == (0, 0):
+        return x
+    return _Adjust.apply(x, rows, cols, fmt)
+
+
+@lru_cache(maxsize=256)
+def _runs(n: int, bands, step) -> tuple:
+    """The adjusted axis as (source row, count, copies) runs: `count` rows from the source
+    row on, or (copies) `count` copies of the source row."""
+    runs, at = [], 0
+    for (start, _), delta in zip(bands, step, strict=True):
+        runs.append((at, start - at, False))
+        if delta < 0:
+            runs.append((start, -delta, True))
+        at = start + max(delta, 0)
+    runs.append((at, n - at, False))
+    return tuple(run for run in runs if run[1])
+
+
+def _along(x: torch.Tensor, dim: int, plan, fmt) -> torch.Tensor:
+    bands, step = plan
     if step == (0, 0):
         return x
-    pieces, at = [], 0
-    for (start, _), delta in zip(bands, step, strict=True):
-        pieces.append(x.narrow(dim, at, start - at))
-        if delta < 0:
-            row = x.narrow(dim, start, 1)
-            copies = row.expand(*x.shape[:dim], -delta, *x.shape[dim + 1 :])
-            pieces.append(copies.contiguous(memory_format=fmt))
-        at = start + max(delta, 0)
-    pieces.append(x.narrow(dim, at, x.shape[dim] - at))
+    pieces = []
+    for start, count, copies in _runs(x.shape[dim], bands, step):
+        if copies:
+            shape = (*x.shape[:dim], count, *x.shape[dim + 1 :])
+            pieces.append(x.narrow(dim, start, 1).expand(shape).contiguous(memory_format=fmt))
+        else:
+            pieces.append(x.narrow(dim, start, count))
     return torch.cat(pieces, dim)
+
+
+def _along_backward(grad: torch.Tensor, shape, dim: int, plan, fmt) -> torch.Tensor:
+    """The gradient of `_along` for an input of `shape`: kept rows take theirs, a copied row
+    the sum of its copies', a cut row zero; made in one buffer of `fmt`."""
+    bands, step = plan
+    if step == (0, 0):
+        return grad
+    out = grad.new_empty_strided(shape, _strides(shape, fmt))
+    for (start, _), delta in zip(bands, step, strict=True):
+        if delta > 0:
+            out.narrow(dim, start, delta).zero_()
+    at, sums = 0, []
+    for start, count, copies in _runs(shape[dim], bands, step):
+        piece = grad.narrow(dim, at, count)
+        if copies:
+            sums.append((start, piece.sum(dim, keepdim=True)))
+        else:
+            out.narrow(dim, start, count).copy_(piece)
+        at += count
+    for start, total in sums:  # after the copies: the source row is also a kept row
+        out.narrow(dim, start, 1).add_(total)
+    return out
+
+
+def _strides(shape, fmt) -> tuple[int, ...]:
+    n, c, h, w = shape
+    return (c * h * w, 1, w * c, c) if fmt == torch.channels_last else (c * h * w, h * w, w, 1)
+
+
+class _Adjust(torch.autograd.Function):
+    """`adjust` with its own gradient: the concatenation's would be one full-size NCHW zero
+    tensor per piece, summed, and then copied into channels-last by the pooling before."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(x, rows, cols, fmt):
+        return _along(_along(x, 2, rows, fmt), 3, cols, fmt)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        x, rows, cols, fmt = inputs
+        ctx.plans = (tuple(x.shape), rows, cols, fmt)
+
+    @staticmethod
+    def backward(ctx, grad):
+        shape, rows, cols, fmt = ctx.plans
+        n, c, h, w = shape
+        middle = (n, c, grad.shape[2], w)  # after the rows' adjustment, before the columns'
+        grad = _along_backward(grad, middle, 3, cols, fmt)
+        return _along_backward(grad, shape, 2, rows, fmt), None, None, None

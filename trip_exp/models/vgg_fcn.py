@@ -236,11 +236,11 @@ class FCN32s(nn.Module):
         x = F.pad(x, (PAD - left, PAD - right, PAD - top, PAD - bottom))
         for k, block in enumerate(FEATURE_BLOCKS):
             if k:
-                x = adjust(adjust(x, 2, *rows[k], fmt), 3, *cols[k], fmt)
+                x = adjust(x, rows[k], cols[k], fmt)
             for name, kind, pad in block:
                 _fits(getattr(self, name), PAD if name == "conv1_1" else pad, (3, 3))
                 x = self._layer(name, kind, x, padded=name == "conv1_1")
-        return adjust(adjust(x, 2, *rows[-1], fmt), 3, *cols[-1], fmt)
+        return adjust(x, rows[-1], cols[-1], fmt)
 
     def _layer(self, name: str, kind: str, x: torch.Tensor, padded: bool = False):
         layer = getattr(self, name)
