@@ -240,3 +240,13 @@ def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
     assert losses[1] != losses[0]
     cfg = composed("train.amp=true")
     assert spec(cfg, "rgb")["amp"] and not spec(composed(), "rgb")["amp"]
+
+
+def test_amp_on_a_cpu_without_bf16_warns_once(monkeypatch):
+    import trip_exp.train as training
+
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    training._check_cpu_bf16.cache_clear()
+    with pytest.warns(UserWarning, match="train.amp=true on a CPU without native bfloat16"):
+        training.autocast(torch.device("cpu"), True)
+    training._check_cpu_bf16.cache_clear()
