@@ -253,3 +253,15 @@ def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
         "trip_exp/liveness.py",
     }
     assert set(RESULT_CODE) == code
+
+
+def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on():
+    """A change that makes `dvc repro` pretrain again also makes an on-demand net
+    (`model.init=twin`) be made again instead of read from the cache."""
+    from trip_exp.provenance import PRETRAIN_CODE
+
+    code = {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")} - {
+        "trip_exp/schema.py",  # types and choices; the values are in the spec
+        "trip_exp/callbacks.py",  # the multirun's plumbing
+    }
+    assert set(PRETRAIN_CODE) == code

@@ -169,6 +169,18 @@ def test_twin_init_makes_once_then_reuses(pretrained):
     assert str(other) != paths["hha"]
 
 
+def test_other_pretraining_code_is_another_cached_net(monkeypatch):
+    """A net made by older code (train.py, models/, data/, pretrain.py) is not reused."""
+    from trip_exp import provenance
+
+    cfg = composed("profile=smoke")
+    before = pretrain.cache_path(cfg, "hha")
+    assert pretrain.cache_path(cfg, "hha") == before
+    real = provenance.code_fingerprint
+    monkeypatch.setattr(provenance, "code_fingerprint", lambda paths: real(paths)[::-1])
+    assert pretrain.cache_path(cfg, "hha") != before
+
+
 APPROACHES = [
     ("none", "rgb", "d"),
     ("none", "d", "d"),

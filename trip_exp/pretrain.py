@@ -152,7 +152,9 @@ def samples_of(frames: list[dict], modality: str, size, normalise: str) -> list[
 
 
 def spec(cfg: DictConfig, modality: str) -> dict:
-    """Everything a pretrained net depends on; hashed into its cache name."""
+    """Everything a pretrained net depends on, its code included; hashed into its cache name."""
+    from .provenance import PRETRAIN_CODE, code_fingerprint
+
     p = cfg.profile
     return {
         "version": PRETRAIN_VERSION,
@@ -168,6 +170,7 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "channels_last": bool(cfg.train.channels_last),
         "fast_path": bool(cfg.train.fast_path),
         "amp": bool(cfg.train.amp),
+        "code": code_fingerprint(PRETRAIN_CODE),
     }
 
 

@@ -61,6 +61,9 @@ RESULT_CODE = (
     "trip_exp/models",
 )
 TWIN_INIT_CODE = ("trip_exp/pretrain.py",)
+# The code a pretrained net comes from: the pretrain stage's code deps in dvc.yaml (a test
+# keeps the two equal). It keys the on-demand cache, so a net made by older code is not reused.
+PRETRAIN_CODE = ("trip_exp/pretrain.py", "trip_exp/train.py", "trip_exp/models", "trip_exp/data")
 
 
 def code_fingerprint(paths=RESULT_CODE) -> str:
