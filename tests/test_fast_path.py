@@ -242,11 +242,23 @@ def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
     assert spec(cfg, "rgb")["amp"] and not spec(composed(), "rgb")["amp"]
 
 
-def test_amp_on_a_cpu_without_bf16_warns_once(monkeypatch):
+@pytest.mark.parametrize(("avx512_bf16", "amx", "warned"), [(0, 0, 1), (1, 0, 0), (0, 1, 0)])
+def test_amp_on_a_cpu_without_native_bf16_warns(monkeypatch, avx512_bf16, amx, warned):
+    """An AVX-512 CPU without AVX512-BF16 or AMX (Skylake to Ice Lake) emulates bf16, slower
+    than fp32; oneDNN's own check says yes there, so the CPU's flags decide."""
+    import warnings
+
     import trip_exp.train as training
 
-    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    monkeypatch.setattr(training.platform, "machine", lambda: "x86_64")
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: True)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: bool(avx512_bf16))
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: bool(amx))
     training._check_cpu_bf16.cache_clear()
-    with pytest.warns(UserWarning, match="train.amp=true on a CPU without native bfloat16"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         training.autocast(torch.device("cpu"), True)
+        training.autocast(torch.device("cpu"), True)  # once per process
     training._check_cpu_bf16.cache_clear()
+    messages = [str(w.message) for w in caught if "without native bfloat16" in str(w.message)]
+    assert len(messages) == warned

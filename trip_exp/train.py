@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import platform
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -146,16 +147,24 @@ def validate(
 
 def autocast(device: torch.device, amp: bool):
     """`train.amp`: bfloat16 autocast, on CUDA and on CPU (oneDNN's AMX or AVX512-BF16
-    kernels; 1.2x per step on Sapphire Rapids, benchmarks/train.py). Other float rounding,
+    kernels; about 1.25x per step on Sapphire Rapids, benchmarks/train.py). Other rounding,
     so other numbers than fp32's: off by default."""
     if amp and device.type == "cpu":
         _check_cpu_bf16()
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=amp)
 
 
+def cpu_has_native_bf16() -> bool:
+    """AVX512-BF16 or AMX on x86 (oneDNN's own bf16 check is true for any AVX-512 CPU, where
+    it emulates bf16); elsewhere (Arm) oneDNN's check."""
+    if platform.machine().lower() in ("x86_64", "amd64", "i386", "i686"):
+        return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
 @functools.cache
 def _check_cpu_bf16() -> None:
-    if not torch.ops.mkldnn._is_mkldnn_bf16_supported():
+    if not cpu_has_native_bf16():
         warnings.warn(
             "train.amp=true on a CPU without native bfloat16 (AVX512-BF16 or AMX): "
             "the emulated kernels are slower than fp32; set train.amp=false",
