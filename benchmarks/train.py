@@ -161,11 +161,22 @@ def matmul_peak(threads: int, n: int = 2048) -> float:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--paper", action="store_true", help="also the paper profile")
-    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument(
-        "--repeats", type=int, default=3, help="rounds per mode at the cpu profile (best kept)"
+        "--device",
+        default="cuda" if torch.cuda.is_available() else "cpu",
+        help="cpu, cuda or cuda:<n> (default: cuda where there is one). On CUDA every mode "
+        "runs with train.amp (bf16), so the fast_path_bf16 mode is left out, and one "
+        "arrangement (1 job) is timed",
+    )
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="rounds per mode at the cpu profile, the best kept (default: 3)",
     )
     p.add_argument("--worker", nargs=4, help=argparse.SUPPRESS)
     args = p.parse_args()
