@@ -85,6 +85,7 @@ def test_multirun_builds_the_run_tree(eight):
                 assert [m.step for m in history] == [3, 6]
 
 
+@pytest.mark.slow
 def test_repeating_the_multirun_adds_no_runs(eight):
     before = len(runs_of(eight.uri))
     proc = app(*eight.args, env={})

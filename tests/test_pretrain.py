@@ -122,21 +122,27 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     assert run.info.experiment_id == exp.experiment_id
     assert run.info.status == "FINISHED" and "val_miou" in run.data.metrics
     assert record["sha256"] == file_digest(out)
-    # Bad values: one line before anything is rendered or trained.
-    for value, expected in (
+    # Bad values: one line before anything is rendered or trained (side by side, for time).
+    cases = (
         ("profile.pretrain.iterations=0", "profile.pretrain.iterations must be an integer >= 1"),
         ("model.width=-1", "model.width must be a number > 0, not -1.0"),
         ("data.input.height=0", "data.input.height must be an integer >= 1, not 0"),
-    ):
-        bad = subprocess.run(
+    )
+    procs = [
+        subprocess.Popen(
             [sys.executable, "-m", "trip_exp.pretrain", "profile=smoke", value]
-            + [f"hydra.run.dir={tmp_path}/bad", f"out={tmp_path}/bad.pt"],
-            capture_output=True,
+            + [f"hydra.run.dir={tmp_path}/bad{i}", f"out={tmp_path}/bad{i}.pt"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
             cwd=PROJECT_ROOT,
         )
-        assert bad.returncode == 2 and bad.stderr.startswith(f"error: {expected}"), bad.stderr
-        assert bad.stderr.count("\n") == 1 and not (tmp_path / "bad.pt").exists()
+        for i, (value, _) in enumerate(cases)
+    ]
+    for i, (proc, (_, expected)) in enumerate(zip(procs, cases, strict=True)):
+        _, stderr = proc.communicate()
+        assert proc.returncode == 2 and stderr.startswith(f"error: {expected}"), stderr
+        assert stderr.count("\n") == 1 and not (tmp_path / f"bad{i}.pt").exists()
 
 
 @pytest.fixture(scope="module")
