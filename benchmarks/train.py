@@ -29,8 +29,8 @@ import time
 import torch
 
 PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked
-# mode: (train.channels_last, train.fast_path, stacked, train.amp on CPU); on CUDA every mode
-# runs with train.amp (bf16 autocast), so the last mode is the third there
+# mode: (train.channels_last, train.fast_path, stacked, train.amp). On CUDA every mode runs
+# with train.amp (`config`), so fast_path_bf16 would repeat fast_path and is left out there.
 MODES = {
     "plain": (False, False, False, False),
     "channels_last": (True, False, False, False),

@@ -4,6 +4,8 @@ rounding) for every approach and frame size, and train to the same losses."""
 
 from __future__ import annotations
 
+from functools import partial
+
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -219,6 +221,10 @@ def test_adjusted_maps_and_their_gradients_are_the_gathered_rows(fmt):
     assert checked >= 3  # blocks 2 and 3 cut, block 4 puts back
 
 
+def record_dtype(seen, amp, module, inputs, output):
+    seen.append((amp, output.dtype))
+
+
 def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
     """`train.amp=true` on CPU: bf16 autocast reaches the convolutions, the losses stay near
     fp32's (other rounding, same net), and a pretrained net made so is cached apart."""
@@ -229,8 +235,7 @@ def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
         cfg.train.amp = amp
         torch.manual_seed(0)
         net = build_model(cfg)
-        record = lambda m, i, o, amp=amp: seen.append((amp, o.dtype))  # noqa: E731
-        hook = net.conv3_1.register_forward_hook(record)
+        hook = net.conv3_1.register_forward_hook(partial(record_dtype, seen, amp))
         result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), cfg, 0, progress=False)
         hook.remove()
         losses.append([loss for _, loss in result.train_history])
