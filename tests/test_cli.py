@@ -147,6 +147,29 @@ def test_real_layout_run_names_the_missing_root(tmp_path):
     )
 
 
+def test_a_data_set_that_fails_its_checks_leaves_the_store_untouched(tmp_path):
+    """An existing store with one experiment: a run on an empty data folder adds neither an
+    experiment nor a run, and says why in one line."""
+    import sqlite3
+
+    import mlflow
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    mlflow.MlflowClient(uri).create_experiment("kept")
+    empty = tmp_path / "K2"
+    empty.mkdir()
+    before = sqlite3.connect(tmp_path / "mlflow.db").execute("select count(*) from experiments")
+    n_before = before.fetchone()[0]
+    proc = run_app("data=trip_dataset", f"data.root={empty}", f"tracking.uri={uri}")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"error: no sequences under {empty}: expected sub-folders with a 'colour/'"
+    ]
+    db = sqlite3.connect(tmp_path / "mlflow.db")
+    assert db.execute("select count(*) from experiments").fetchone()[0] == n_before
+    assert db.execute("select count(*) from runs").fetchone()[0] == 0
+
+
 @pytest.mark.slow
 def test_default_run_prepares_twin_and_folds(tmp_path):
     """A fresh data cache: the twin is rendered once, the pretrained nets made, then reused."""

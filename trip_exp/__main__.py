@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from .callbacks import STATUS_FILE, SWEEP_JOBS
 from .config import check_command_line, check_launcher, check_overrides, run_app
-from .data import configured_root
+from .data import check_data_set
 from .errors import USER_EXIT, UserError
 from .metrics import METRICS
 from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
@@ -75,7 +75,7 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     try:
         check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
         check_values(cfg)
-        configured_root(cfg.data)  # cheap data checks before MLflow or torch
+        check_data_set(cfg.data)  # before MLflow or torch: bad data creates nothing
         check_store(tracking_uri(cfg))
         bound_tracking(cfg)
     except UserError as err:

@@ -285,11 +285,11 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     from .tracking import Tracker
 
     check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
-    tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
     chash = config_hash(cfg)
     name = approach_name(cfg)
     weights = {} if cfg.fusion.name == "late_overlay" else start_weights(cfg)
-    root, folds, samples = load(cfg)
+    root, folds, samples = load(cfg)  # bad data stops here, before the store is touched
+    tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
     roots = input_roots(cfg, root)
     key = resume_key(cfg, roots)  # config, data, code and weights: any change is a new run
     previous = None

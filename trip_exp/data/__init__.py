@@ -47,6 +47,14 @@ def configured_root(data: DictConfig) -> Path | None:
     return root
 
 
+def check_data_set(data: DictConfig) -> None:
+    """The data set's layout checked (folders and file names, no pixels read), so that a data
+    set that cannot be run stops before the tracking store or an experiment is created."""
+    root = configured_root(data)
+    if root is not None:
+        discover(root, data.get("hha_root"))
+
+
 def data_root(data: DictConfig) -> Path:
     """The data set folder a config names; for the twin, generated on first use."""
     root = configured_root(data)

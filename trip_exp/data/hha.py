@@ -32,6 +32,7 @@ NORMAL_RADIUS = 3  # 7 x 7 window: the normals of the angle channel
 GRAVITY_RADIUS = 10  # 21 x 21 window: the normals gravity is estimated from
 GRAVITY_SCHEDULE = ((45.0, 5), (15.0, 5))  # (threshold in degrees, iterations)
 MIN_DEPTH_CM = 100.0  # disparity = 31000 / max(Z, 100 cm)
+EIGEN_TIE = 1e-9  # eigenvalues closer than this (relative) are one, see _least_direction
 NO_FLOOR_BELOW_CM = 90.0  # a lowest point closer than this below the camera is not the floor,
 FALLBACK_FLOOR_CM = 130.0  # and then the floor is taken this far below
 ANGLE_OFFSET = 128 - 90  # angle channel = degrees + 38
@@ -174,14 +175,32 @@ def gravity_direction(normals: np.ndarray) -> np.ndarray:
     for thresh, iterations in GRAVITY_SCHEDULE:
         cos_t, sin_t = np.cos(np.radians(thresh)), np.sin(np.radians(thresh))
         for _ in range(iterations):
-            sim = np.abs(y @ nn)
+            sim = np.abs(y[0] * nn[0] + y[1] * nn[1] + y[2] * nn[2])
             weight = (sim < sin_t).astype(np.float64) - (sim > cos_t)
-            s11, s12, s13, s22, s23, s33 = outer @ weight
+            # numpy's pairwise sum, not BLAS: its order is the same whichever kernel a CPU gets.
+            s11, s12, s13, s22, s23, s33 = (outer * weight).sum(axis=1)
             A = np.array([[s11, s12, s13], [s12, s22, s23], [s13, s23, s33]])
-            values, vectors = np.linalg.eigh(A)
-            new = vectors[:, np.argmin(values)]
+            new = _least_direction(A, y)
             y = new * (1.0 if y @ new >= 0 else -1.0)
     return y
+
+
+def _least_direction(A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The eigenvector of A's smallest eigenvalue; when that eigenvalue is (nearly) repeated,
+    the direction in its eigenspace closest to the current estimate ``y``.
+
+    A tie means the scene does not say where gravity lies within that space (a single wall
+    ahead, no floor): any vector of it is an eigenvector, and which one LAPACK returns follows
+    round-off, so another CPU tipped gravity another way. Keeping the estimate's own direction
+    changes nothing that the normals determine and is the same answer everywhere."""
+    values, vectors = np.linalg.eigh(A)
+    scale = max(float(np.abs(values).max()), 1.0)
+    tied = vectors[:, values <= values[0] + EIGEN_TIE * scale]
+    if tied.shape[1] == 1:
+        return vectors[:, 0]
+    inside = tied @ (tied.T @ y)
+    norm = float(np.sqrt(inside @ inside))
+    return inside / norm if norm > 1e-6 else vectors[:, 0]
 
 
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:

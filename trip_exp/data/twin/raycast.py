@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import exact
 from .scene import NEAR_M, Camera, Part, Scene
 
 # --- ray casting --------------------------------------------------------------------------------
@@ -28,7 +29,7 @@ def render(scene: Scene, cam: Camera) -> Render:
     K = cam.K
     # Unnormalised directions with camera-z = 1, so the ray parameter t is the depth.
     dirs_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
-    dirs = (dirs_cam @ cam.rotation.T).astype(np.float32)
+    dirs = exact.rotate(dirs_cam, cam.rotation.T).astype(np.float32)
     o = cam.position.astype(np.float32)
     t, normal, mat, uv = _hit_room(scene, o, dirs)
     obj_id = np.full((H, W), -1, np.int32)
@@ -109,12 +110,12 @@ def _hit_room(scene: Scene, o, dirs):
 def _hit_part(part: Part, o, dirs):
     R = part.rotation.astype(np.float32)
     p = ((o - part.centre) @ part.rotation).astype(np.float32)  # local origin, same for all rays
-    d = dirs @ R
+    d = exact.rotate(dirs, R)
     if part.shape == "box":
         t, n_local, uv = _hit_box(p, d, part.size)
     else:
         t, n_local, uv = _hit_cylinder(p, d, part.size[0], part.size[1])
-    return t, n_local @ R.T, uv
+    return t, exact.rotate(n_local, R.T), uv
 
 
 def _hit_box(p, d, half):
@@ -168,7 +169,7 @@ def _hit_cylinder(p, d, r, half_len):
     )
     uv = np.where(
         on_side[..., None],
-        np.stack([np.arctan2(q[..., 2], q[..., 0]) * r, q[..., 1]], -1),
+        np.stack([exact.atan2(q[..., 2], q[..., 0]).astype(np.float32) * r, q[..., 1]], -1),
         q[..., [0, 2]],
     )
     return t, n, uv

@@ -6,6 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from . import exact
 from .raycast import Render
 from .scene import (
     CONCRETE,
@@ -28,10 +29,10 @@ def _noise_tiles(rng, size: int = 256) -> np.ndarray:
     for cells in (4, 16, 64, 256):
         grid = rng.standard_normal((cells, cells)).astype(np.float32)
         reps = np.tile(grid, (2, 2))
-        big = cv2.resize(reps, (2 * size, 2 * size), interpolation=cv2.INTER_CUBIC)
+        big = exact.resize_cubic(reps, 2 * size, 2 * size)
         tiles.append(big[size // 2 : size // 2 + size, size // 2 : size // 2 + size])
     t = np.stack(tiles)
-    return t / np.abs(t).max(axis=(1, 2), keepdims=True)
+    return (t / np.abs(t).max(axis=(1, 2), keepdims=True)).astype(np.float32)
 
 
 def _sample(tiles, octave: int, u, v, per_metre: float):
@@ -46,7 +47,8 @@ def _texture(kind: int, tiles, u, v):
     if kind == CONCRETE:
         return 1 + 0.10 * _sample(tiles, 3, u, v, 60) + 0.10 * _sample(tiles, 1, u, v, 12)
     if kind == WOOD:
-        grain = np.sin(2 * np.pi * (v * 25 + 1.5 * _sample(tiles, 2, u, v, 20)))
+        phase = 2 * np.pi * (v.astype(np.float64) * 25 + 1.5 * _sample(tiles, 2, u, v, 20))
+        grain = exact.sin(phase).astype(np.float32)
         return 1 + 0.10 * grain + 0.06 * _sample(tiles, 3, u, v, 90)
     if kind == METAL:
         return 1 + 0.05 * _sample(tiles, 3, u * 0.05, v, 300)
@@ -58,7 +60,7 @@ def _texture(kind: int, tiles, u, v):
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / (np.sqrt(np.einsum("...i,...i->...", v, v))[..., None] + 1e-9)
+    return v / (np.sqrt(exact.dot(v, v))[..., None] + 1e-9)
 
 
 def shade(scene: Scene, cam: Camera, r: Render, rng) -> np.ndarray:
@@ -85,12 +87,12 @@ def shade(scene: Scene, cam: Camera, r: Render, rng) -> np.ndarray:
     near = sorted(scene.lights, key=lambda lamp: np.linalg.norm(lamp.position - cam.position))[:5]
     for k, lamp in enumerate(near):
         to_l = lamp.position.astype(np.float32) - point
-        dist2 = np.einsum("...i,...i->...", to_l, to_l)
+        dist2 = exact.dot(to_l, to_l)
         to_l /= np.sqrt(dist2)[..., None]
-        gain = np.clip(np.einsum("...i,...i->...", n, to_l), 0, None)
+        gain = np.clip(exact.dot(n, to_l), 0, None)
         if k == 0 and specular.any():
             halfway = _unit(to_l + view)
-            gain += specular * np.clip(np.einsum("...i,...i->...", n, halfway), 0, None) ** 40
+            gain += specular * exact.power_40(np.clip(exact.dot(n, halfway), 0, None))
         gain *= np.float32(lamp.power) / (1.0 + dist2)
         light += gain[..., None] * lamp.colour.astype(np.float32)
     img = albedo * light
@@ -99,9 +101,7 @@ def shade(scene: Scene, cam: Camera, r: Render, rng) -> np.ndarray:
     vignette = 1 - 0.35 * (((xx - W / 2) / W) ** 2 + ((yy - H / 2) / H) ** 2) * 2
     noise = rng.standard_normal(img.shape, dtype=np.float32) * np.float32(0.012)
     img = img * vignette[..., None].astype(np.float32) + noise
-    img = np.clip(img, 0, 1) ** (1 / 2.2)
-    img = cv2.GaussianBlur(img.astype(np.float32), (3, 3), 0.6)
-    return np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)
+    return exact.encode_8bit(img)
 
 
 def depth_noise_sigma(z):
@@ -120,8 +120,8 @@ def sense_depth(scene: Scene, r: Render, rng) -> np.ndarray:
     edge = cv2.dilate(z, np.ones((3, 3))) - cv2.erode(z, np.ones((3, 3))) > 0.05 * z * max(
         1.0, 384 / w
     )
-    blobs = cv2.GaussianBlur(
-        rng.standard_normal((h, w)).astype(np.float32), (0, 0), max(0.6, 2.5 * w / 384)
+    blobs = exact.gaussian_blur(
+        rng.standard_normal((h, w)).astype(np.float32), max(0.6, 2.5 * w / 384)
     )
     drop = (
         (edge & (rng.random((h, w)) < 0.6))
