@@ -12,6 +12,7 @@ stages:
   data:
     cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs ${jobs} --no-hha
     deps:
+      - requirements.lock  # the same code on other library versions is another program
       - trip_exp/data/twin
     params:
       - profile
@@ -19,21 +20,25 @@ stages:
       - conf/profile/${profile}.yaml:  # the twin it renders, not the rest of the profile
           - profile.twin
     outs:
-      - ${data}
+      - ${data}:
+          cache: false  # committed: see docs/reproducibility.md
   hha:
     cmd: python -m trip_exp.data hha ${data} --out ${hha} --floor-limit ${floor_limit_m} --jobs ${jobs}
     deps:
       - ${data}
+      - requirements.lock
       - trip_exp/data/hha.py
     params:
       - floor_limit_m
     outs:
-      - ${hha}
+      - ${hha}:
+          cache: false
   pretrain:
     cmd: >-
       python -m trip_exp.pretrain -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
+      - requirements.lock
       - trip_exp/pretrain.py
       - trip_exp/schema.py
       - trip_exp/callbacks.py
@@ -64,6 +69,7 @@ stages:
         - ${data}
         - ${hha}
         - data/pretrained
+        - requirements.lock
         - trip_exp/__main__.py
         - trip_exp/config.py
         - trip_exp/schema.py
@@ -105,6 +111,7 @@ stages:
       - ${data}
       - ${hha}
       - data/pretrained
+      - requirements.lock
       - trip_exp/__main__.py
       - trip_exp/config.py
       - trip_exp/schema.py
@@ -154,7 +161,9 @@ stages:
   report:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
     deps:
+      - requirements.lock
       - trip_exp/report.py
+      - trip_exp/environment.py
       - trip_exp/tables.py
       - trip_exp/evidence.py
       - trip_exp/metrics.py
@@ -183,6 +192,8 @@ stages:
       - results/claims.md:
           cache: false
       - results/claims.csv:
+          cache: false
+      - results/environment.json:
           cache: false
       - results/fig_pr_nonfusion.png:
           cache: false

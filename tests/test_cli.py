@@ -6,6 +6,7 @@ import itertools
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import run_app
@@ -284,7 +285,12 @@ def test_system_metrics_are_on_by_default_for_the_paper_profile(profile, on):
 
 
 def test_a_slurm_launcher_without_slurm_says_what_to_do_in_one_line(tmp_path):
+    """Hermetic: the host's own Slurm (if any) is taken off PATH; the refusing cluster is a
+    fake `sbatch` beside a fake `srun` (submitit looks for both)."""
     env = {k: v for k, v in os.environ.items() if k != "SLURM_CONF"}
+    env["PATH"] = os.pathsep.join(
+        d for d in env["PATH"].split(os.pathsep) if not Path(d, "sbatch").exists()
+    )
     proc = subprocess.run(
         [sys.executable, "-m", "trip_exp", "-m", "profile=smoke", "hydra/launcher=local_slurm"],
         capture_output=True,
@@ -305,6 +311,8 @@ def test_a_slurm_launcher_without_slurm_says_what_to_do_in_one_line(tmp_path):
         "exit 1\n"
     )
     sbatch.chmod(0o755)
+    (bin_dir / "srun").write_text("#!/bin/sh\nexit 1\n")
+    (bin_dir / "srun").chmod(0o755)
     env["PATH"] = f"{bin_dir}{os.pathsep}{env['PATH']}"
     proc = run_app("-m", "profile=smoke", "hydra/launcher=cluster", env=env)
     assert proc.returncode == 2, proc.stderr[-2000:]

@@ -31,6 +31,7 @@ NOT_RESULTS = {
     "trip_exp/liveness.py",
     "trip_exp/errors.py",
     "trip_exp/plots.py",
+    "trip_exp/environment.py",
 }
 
 

@@ -1,10 +1,11 @@
 """``python -m trip_exp.check_results``: are the committed results the committed code's?
 
-Asks DVC which stages of `dvc.yaml` are out of date against `dvc.lock`, leaving out only what a
-fresh clone lacks by design: the data set and HHA folders that the `data` and `hha` stages
-regenerate (byte for byte) and do not commit. Any other change (code, config, params, a stage's
+Asks DVC which stages of `dvc.yaml` are out of date against `dvc.lock`. Every output is
+committed (the twin and its HHA too), so any change (code, config, params, data, a stage's
 command) means `results/` and `dvc.lock` were not produced by the tree as it is: exit 1 with one
-line naming the stale stages and the command that refreshes them. CI runs it before the tests.
+line naming the stale stages and the command that refreshes them. Then one line when the
+running environment differs from the one recorded in `results/environment.json` (another
+package version, Python or zlib): rerunning here may not give the committed bytes.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-REGENERATED = ("data/twin", "data/hha")  # the data and hha stages' outputs, not committed
-MISSING = ("deleted", "not in cache")
+from .environment import LOCK_FILE, differences
+
+RECORD = "results/environment.json"
 
 
-def stale_stages(repo: Path, regenerated=REGENERATED) -> dict[str, list[str]]:
+def stale_stages(repo: Path) -> dict[str, list[str]]:
     """Stage -> what changed, for every stage whose recorded state differs from the tree."""
     tmp = Path(repo) / ".dvc" / "tmp"
     had_tmp = tmp.exists()
@@ -43,19 +45,33 @@ def stale_stages(repo: Path, regenerated=REGENERATED) -> dict[str, list[str]]:
                 continue
             for paths in entry.values():
                 for path, state in paths.items():
-                    if path in regenerated and state in MISSING:
-                        continue
                     changes.append(f"{path} {state if isinstance(state, str) else 'changed'}")
         if changes:
             stale[stage] = changes
     return stale
 
 
+def environment_note(repo: Path) -> str | None:
+    """One line when this environment is not the recorded one, else None."""
+    record = Path(repo) / RECORD
+    if not record.exists():
+        return f"note: no {RECORD}: the environment that made the results is not recorded"
+    found = differences(json.loads(record.read_text()), Path(repo) / LOCK_FILE)
+    if not found:
+        return None
+    return (
+        f"note: this environment differs from the one that made the results ({'; '.join(found)}); "
+        f"`pip install --no-deps -r {LOCK_FILE}` installs the recorded versions"
+    )
+
+
 def main() -> int:
     repo = Path.cwd()
     stale = stale_stages(repo)
+    if (note := environment_note(repo)) is not None:
+        print(note)
     if not stale:
-        print("results up to date: every stage of dvc.yaml matches dvc.lock (data/hha aside)")
+        print("results up to date: every stage of dvc.yaml matches dvc.lock")
         return 0
     names = ", ".join(stale)
     first = next(iter(stale.values()))[:3]

@@ -16,6 +16,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from .config import PROJECT_ROOT
+from .environment import cpu
 from .locking import cache_dir
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
@@ -236,6 +237,7 @@ def provenance_tags(
         "folds": cfg.folds.name,
     }
     tags.update({f"version.{k}": v for k, v in library_versions().items()})
+    tags.update({f"host.cpu.{k}": v for k, v in cpu().items()})  # the kernels the nets got
     return tags
 
 

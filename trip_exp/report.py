@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import environment
 from .config import PROJECT_ROOT
 from .errors import UserError
 from .metrics import METRICS
@@ -319,6 +320,7 @@ def write_report(
         (tmp / "curves").mkdir()
         verdicts = add_evidence(client, rows, tmp / "download", resamples)
         (tmp / "claims.md").write_text(claims_md(verdicts))
+        environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
         t1 = [r for r in rows if r.table == "I"]
         t2 = [r for r in rows if r.table == "II"]

@@ -1,0 +1,106 @@
+"""The software and machine a result was made with: what `results/environment.json` records
+and what `check_results` compares the running environment with.
+
+Packages are compared by name and version against `requirements.lock` (the pinned set the
+README installs). The CPU is recorded but is not a mismatch: the data bytes do not depend on
+it, the trained nets do (other kernels round differently; docs/reproducibility.md gives how far
+the numbers move).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import re
+import zlib
+from importlib import metadata
+from pathlib import Path
+
+LOCK_FILE = "requirements.lock"
+_PIN = re.compile(r"^([A-Za-z0-9_.\-]+)==([^\s;#]+)")
+
+
+def locked_versions(lock: Path) -> dict[str, str]:
+    """Package name (normalised) -> pinned version, from a `name==version` lock file."""
+    pins = {}
+    for line in Path(lock).read_text().splitlines():
+        if m := _PIN.match(line.strip()):
+            pins[_normal(m[1])] = m[2]
+    return pins
+
+
+def installed_versions(names) -> dict[str, str | None]:
+    """The installed version of each package, None where it is not installed."""
+    found = {}
+    for name in names:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            found[name] = None
+    return found
+
+
+def _normal(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def _same_version(installed: str | None, pinned: str) -> bool:
+    # A local build label (torch's "+cpu") is the same release as the pin without it.
+    return installed is not None and installed.split("+")[0] == pinned.split("+")[0]
+
+
+def cpu() -> dict[str, str]:
+    """The CPU's model and the widest SIMD it offers (what picks numpy's, oneDNN's kernels)."""
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+                break
+    except OSError:
+        pass
+    isa = "avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else platform.machine()
+    if "amx_bf16" in flags:
+        isa += "+amx"
+    return {"model": model, "isa": isa}
+
+
+def describe(lock: Path) -> dict:
+    """This process's environment: Python, the C libraries below it, the CPU, and the installed
+    version of every locked package."""
+    pins = locked_versions(lock) if Path(lock).exists() else {}
+    return {
+        "python": platform.python_version(),
+        "platform": f"{platform.system()} {platform.machine()}",
+        "libc": " ".join(platform.libc_ver()).strip(),
+        "zlib": zlib.ZLIB_RUNTIME_VERSION,  # the label files' compression (scipy's savemat)
+        "cpu": cpu(),
+        "packages": installed_versions(sorted(pins)),
+    }
+
+
+def differences(recorded: dict, lock: Path) -> list[str]:
+    """What differs between a recorded environment and this one, as short phrases; the CPU
+    is left out (see the module's doc)."""
+    now = describe(lock)
+    out = [
+        f"{key} {now[key]} (recorded {recorded.get(key)})"
+        for key in ("python", "platform", "zlib")
+        if recorded.get(key) != now[key]
+    ]
+    for name, version in sorted(recorded.get("packages", {}).items()):
+        have = (
+            now["packages"].get(name)
+            if name in now["packages"]
+            else installed_versions([name])[name]
+        )
+        if version is not None and not _same_version(have, version):
+            out.append(f"{name} {have or 'not installed'} (recorded {version})")
+    return out
+
+
+def write(path: Path, lock: Path) -> None:
+    Path(path).write_text(json.dumps(describe(lock), indent=1, sort_keys=True) + "\n")
