@@ -207,6 +207,14 @@ stages:
           cache: false
       - results/fig_iou_objdet.pdf:
           cache: false
+      - results/fig_claims.png:
+          cache: false
+      - results/fig_claims.pdf:
+          cache: false
+      - results/fig_seeds.png:
+          cache: false
+      - results/fig_seeds.pdf:
+          cache: false
     metrics:
       - results/metrics.json:
           cache: false

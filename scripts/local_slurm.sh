@@ -122,6 +122,8 @@ stop)
             for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.2; done
         fi
     done
+    # A job step whose slurmd died (a killed node) is not stopped with it.
+    pkill -x slurmstepd 2>/dev/null || true
     if [ -f "$STATE/munged.ours" ]; then
         pkill -u munge -x munged || true
         rm -f "$STATE/munged.ours"

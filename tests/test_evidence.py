@@ -38,11 +38,14 @@ def folds_of(truth, probs) -> evidence.Folds:
     return evidence.Folds(folds)
 
 
+SKILLS = (0.0, 0.3, 0.35, 0.4, 0.6)
+
+
 @pytest.fixture(scope="module")
 def data():
     rng = np.random.default_rng(0)
     truth = {"f1": frames_of(rng, 6), "f2": frames_of(rng, 5)}
-    probs = {s: {k: predictions(rng, fr, s) for k, fr in truth.items()} for s in (0.0, 0.6)}
+    probs = {s: {k: predictions(rng, fr, s) for k, fr in truth.items()} for s in SKILLS}
     return truth, probs
 
 
@@ -98,14 +101,14 @@ def test_verdicts_on_a_clear_win_a_clear_loss_and_a_tie(data):
     stats = {
         "I": {
             "good": [folds_of(truth, probs[0.6])],
-            "noise": [folds_of(truth, probs[0.0])],
+            "weak": [folds_of(truth, probs[0.3])],
             "same": [folds_of(truth, probs[0.6])],
         }
     }
-    paper = {"I": {k: {m: 50.0 for m in METRICS} for k in ("good", "noise", "same")}}
+    paper = {"I": {k: {m: 50.0 for m in METRICS} for k in ("good", "weak", "same")}}
     claims = [
-        claim("good", ["noise"]),
-        claim("noise", ["good"]),
+        claim("good", ["weak"]),
+        claim("weak", ["good"]),
         claim("good", ["same"]),
         claim("good", ["missing"]),
     ]
@@ -113,12 +116,92 @@ def test_verdicts_on_a_clear_win_a_clear_loss_and_a_tie(data):
     v = evidence.evaluate_claims(claims, paper, stats, resamples=300)
     assert [x.verdict for x in v] == ["supported", "contradicted", "inconclusive", "not run"]
     assert v[0].low > 0 and v[1].high < 0 and v[2].low == v[2].high == 0
-    assert v[0].ours > 20  # F1 points between a good predictor and noise
+    assert v[0].ours > 5  # F1 points between a good predictor and a weak one
+    assert (v[0].seeds, v[0].holds, v[0].p_better) == (1, 1, 1.0)
+
+
+def test_a_claim_between_approaches_at_the_trivial_level_is_withheld(data):
+    """Noise scores at least the trivial F1 (its max-F1 threshold may be 0), and a little
+    more by chance: no verdict on nets that learned nothing, whichever way they differ."""
+    truth, probs = data
+    rng = np.random.default_rng(4)
+    other = {k: predictions(rng, fr, 0.0) for k, fr in truth.items()}
+    stats = {"I": {"noise": [folds_of(truth, probs[0.0])], "other": [folds_of(truth, other)]}}
+    stats["I"]["good"] = [folds_of(truth, probs[0.6])]
+    paper = {"I": {k: {m: 50.0 for m in METRICS} for k in stats["I"]}}
+    tv = evidence.table_values(stats["I"], resamples=300)
+    assert tv.learned == {"noise": False, "other": False, "good": True}
+    v = evidence.evaluate_claims(
+        [claim("noise", ["other"]), claim("good", ["noise"])], paper, stats, resamples=300
+    )
+    assert [x.verdict for x in v] == ["withheld", "withheld"]
+    assert v[1].detail == "the nets did not learn: noise" and v[1].low > 0
+
+
+def test_two_level_bootstrap_equals_a_direct_slow_computation(data):
+    """Seeds drawn with replacement, then each drawn seed's run scored frame by frame on the
+    same frames' draw, the max-F1 threshold chosen per drawn seed, averaged."""
+    truth, probs = data
+    seeds = [folds_of(truth, probs[s]) for s in (0.3, 0.4, 0.6)]
+    w = evidence.draws(seeds[0], resamples=12, seed=5)
+    fast = evidence.two_level_points(seeds, w, key=(7,))
+    pick = evidence.seed_draws(3, 12, key=(7,))
+    for b in range(12):
+        values = []
+        for s in pick[b]:
+            skill = (0.3, 0.4, 0.6)[s]
+            curves = []
+            for name, frames in sorted(truth.items()):
+                sc = Scores()
+                for i, count in enumerate(w[name][b]):
+                    for _ in range(count):
+                        lab, m = frames[i]
+                        sc.add(probs[skill][name][i], lab, m)
+                curves.append(sc.curves())
+            values.append(operating_points(average(curves))["max_f1"])
+        for m in METRICS:
+            slow = float(np.mean([v[m] for v in values]))
+            assert fast[m][b] == pytest.approx(slow, abs=1e-12), (b, m)
+    assert len({tuple(row) for row in pick}) > 1  # the seeds really are resampled
+
+
+def test_a_claim_whose_seeds_disagree_is_not_supported():
+    """The interval over seeds and frames lies above 0, but one seed on its own says the
+    opposite: inconclusive, 2 of 3 seeds, P(A > B) below 1."""
+    pt = {"a": {"f1": 40.0}, "b": {"f1": 35.0}}
+    res = {
+        "a": {"f1": np.full(100, 40.0) + np.linspace(0, 1, 100)},
+        "b": {"f1": np.full(100, 35.0)},
+    }
+    per_seed = {
+        "a": [{"f1": 44.0}, {"f1": 45.0}, {"f1": 31.0}],
+        "b": [{"f1": 35.0}, {"f1": 35.0}, {"f1": 35.0}],
+    }
+    c = claim("a", ["b"])
+    paper = {"a": {"f1": 50.0}, "b": {"f1": 45.0}}
+    v = evidence.judge(c, paper, pt, res, per_seed)
+    assert v.low > 0 and v.verdict == "inconclusive"
+    assert (v.seeds, v.holds) == (3, 2) and v.p_better == pytest.approx(6 / 9)
+    assert v.per_seed == [9.0, 10.0, -4.0]
+    per_seed["a"][2] = {"f1": 39.0}
+    assert evidence.judge(c, paper, pt, res, per_seed).verdict == "supported"
+
+
+def test_one_seed_still_reports_and_says_seed_variance_is_not_measured(data):
+    from trip_exp.report import claims_md
+
+    truth, probs = data
+    stats = {"I": {"good": [folds_of(truth, probs[0.6])], "weak": [folds_of(truth, probs[0.3])]}}
+    paper = {"I": {k: {m: 50.0 for m in METRICS} for k in stats["I"]}}
+    (v,) = evidence.evaluate_claims([claim("good", ["weak"])], paper, stats, resamples=200)
+    text = claims_md([v])
+    assert "one seed: seed variance not measured" in text
+    assert "| 1 of 1 | 1.00 | **supported** |" in text
 
 
 def test_approx_and_wins_claims(data):
     truth, probs = data
-    stats = {"I": {"good": [folds_of(truth, probs[0.6])], "noise": [folds_of(truth, probs[0.0])]}}
+    stats = {"I": {"good": [folds_of(truth, probs[0.6])], "noise": [folds_of(truth, probs[0.3])]}}
     paper = {"I": {"good": {m: 55.0 for m in METRICS}, "noise": {m: 51.0 for m in METRICS}}}
     gain = evidence.evaluate_claims([claim("good", ["noise"], "approx", value=4.0)], paper, stats)
     assert gain[0].paper == pytest.approx(4.0)
@@ -153,7 +236,8 @@ def test_different_test_frames_are_not_paired(data):
 
 
 def test_seeds_pool_into_the_interval(data):
-    """Two seeds' runs: the value is their mean and the interval covers both."""
+    """Two seeds' runs: the seed mean's interval reaches both seeds' values (a resample may
+    draw one seed twice) and is wider than either seed's frames-only interval."""
     truth, probs = data
     rng = np.random.default_rng(9)
     other = {k: predictions(rng, fr, 0.3) for k, fr in truth.items()}

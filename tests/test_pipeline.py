@@ -162,8 +162,8 @@ def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
 
 
 def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
-    """A two-stage pipeline like ours: regenerated data (not committed) and a result that is.
-    Up to date in a 'fresh clone' (data missing); stale once the training code changes."""
+    """A two-stage pipeline like ours: committed data (cache: false) and a committed result.
+    Up to date in a fresh clone; stale once the training code changes or the data is gone."""
     from trip_exp.check_results import stale_stages
 
     repo = tmp_path / "repo"
@@ -177,7 +177,7 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
                     "data": {
                         "cmd": "mkdir -p data/twin && echo 1 > data/twin/f",
                         "deps": ["make_data.py"],
-                        "outs": ["data/twin"],
+                        "outs": [{"data/twin": {"cache": False}}],
                     },
                     "train": {
                         "cmd": "mkdir -p results && cat data/twin/f > results/t.txt",
@@ -188,13 +188,11 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
             }
         )
     )
-    env = {"DVC_NO_ANALYTICS": "1"}
+    env = {**__import__("os").environ, "DVC_NO_ANALYTICS": "1"}
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
 
-    def sh(*args):
-        proc = subprocess.run(
-            args, cwd=repo, capture_output=True, text=True, env={**__import__("os").environ, **env}
-        )
+    def sh(*args, cwd=repo):
+        proc = subprocess.run(args, cwd=cwd, capture_output=True, text=True, env=env)
         assert proc.returncode == 0, proc.stderr
         return proc
 
@@ -203,22 +201,23 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
     sh(sys.executable, "-m", "dvc", "repro")
     sh(*git, "add", "-A")
     sh(*git, "commit", "-qm", "results")
-    import shutil
-
-    shutil.rmtree(repo / "data" / "twin")  # as in a fresh clone
-    shutil.rmtree(repo / ".dvc" / "cache", ignore_errors=True)
-    assert stale_stages(repo) == {}
-    (repo / "train.py").write_text("print('train, changed')\n")
-    stale = stale_stages(repo)
+    clone = tmp_path / "clone"
+    sh("git", "clone", "-q", str(repo), str(clone), cwd=tmp_path)
+    assert stale_stages(clone) == {}
+    (clone / "train.py").write_text("print('train, changed')\n")
+    stale = stale_stages(clone)
     assert list(stale) == ["train"] and "train.py modified" in stale["train"]
     proc = subprocess.run(
-        [sys.executable, "-m", "trip_exp.check_results"], cwd=repo, capture_output=True, text=True
+        [sys.executable, "-m", "trip_exp.check_results"], cwd=clone, capture_output=True, text=True
     )
     assert proc.returncode == 1 and "stale results: stages train" in proc.stderr
+    sh("git", "checkout", "train.py", cwd=clone)
+    (clone / "data" / "twin" / "f").unlink()
+    assert "data" in stale_stages(clone)
 
 
 def test_committed_results_match_the_committed_code():
-    """The invariant CI enforces: every stage after data and hha is up to date at HEAD."""
+    """The invariant CI enforces: every stage is up to date at HEAD."""
     from trip_exp.check_results import stale_stages
 
     stale = stale_stages(PROJECT_ROOT)

@@ -129,6 +129,15 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     assert report_main(["--tracking-uri", uri, "--experiment", "seeds", "--out", str(out)]) == 0
     row = next(line for line in (out / "table1.md").read_text().splitlines() if "| HHA |" in line)
     assert "**44.0** ± 4.0 / 46.2" in row  # mean and sd over the three seeds
+    assert "3 seeds per approach" in (out / "table1.md").read_text()
+    from mlflow import MlflowClient
+
+    client = MlflowClient(uri)
+    exp = client.get_experiment_by_name("seeds")
+    (report,) = client.search_runs([exp.experiment_id], "tags.level = 'report'")
+    assert report.data.params["seeds"] == "3"
+    pooled = report.data.tags["runs.none-hha"].split(",")
+    assert len(pooled) == 3 and report.info.status == "FINISHED"
 
 
 def test_report_refuses_when_no_row_has_a_finished_run(tmp_path, capsys):

@@ -30,10 +30,39 @@ JOB = ("profile=smoke", "train.threads=1", "hydra/launcher=local_slurm")
 LONG = ("train.iterations=200", "train.val_every=50")  # a few seconds a fold
 
 
+CALL_S = 30  # the longest one Slurm command may take here before the test fails with its logs
+CLUSTER_S = 180  # scripts/local_slurm.sh start|stop
+
+
+def seen(log: Path | None = None) -> str:
+    """What the test saw: the sweep's output and the daemons' logs, their last lines."""
+    parts = [] if log is None else [f"--- {log.name}\n{log.read_text()[-3000:]}"]
+    for name in ("slurmctld.log", "slurmd.log"):
+        path = SLURM_CONF.parent / "log" / name
+        if path.exists():
+            parts.append(f"--- {name}\n{path.read_text()[-1500:]}")
+    return "\n".join(parts)
+
+
 def slurm_up() -> bool:
     env = {**os.environ, "SLURM_CONF": str(SLURM_CONF)}
-    ping = subprocess.run(["scontrol", "ping"], env=env, capture_output=True, text=True)
+    try:
+        ping = subprocess.run(
+            ["scontrol", "ping"], env=env, capture_output=True, text=True, timeout=CALL_S
+        )
+    except subprocess.TimeoutExpired:
+        return False
     return ping.returncode == 0 and "UP" in ping.stdout
+
+
+def cluster(action: str) -> None:
+    """scripts/local_slurm.sh ACTION, bounded in time; a failure says what the daemons logged."""
+    script = PROJECT_ROOT / "scripts" / "local_slurm.sh"
+    try:
+        done = subprocess.run([script, action], capture_output=True, text=True, timeout=CLUSTER_S)
+    except subprocess.TimeoutExpired:
+        raise AssertionError(f"local_slurm.sh {action} took over {CLUSTER_S} s\n{seen()}") from None
+    assert done.returncode == 0, f"local_slurm.sh {action}: {done.stderr[-1000:]}\n{seen()}"
 
 
 @pytest.fixture(scope="module")
@@ -41,16 +70,27 @@ def slurm():
     """SLURM_CONF of a running cluster: the script's, started here when we may."""
     up = shutil.which("scontrol") and slurm_up()
     if not up and os.geteuid() == 0:
-        subprocess.run([PROJECT_ROOT / "scripts" / "local_slurm.sh", "start"], check=True)
+        cluster("start")
         up = slurm_up()
     if not up:
         pytest.skip("no Slurm: run `sudo scripts/local_slurm.sh start` first")
     os.environ["SLURM_CONF"] = str(SLURM_CONF)
-    return str(SLURM_CONF)
+    yield str(SLURM_CONF)
+    for proc in SWEEPS:  # a failed test's sweep, still waiting for its jobs
+        if proc.poll() is None:
+            proc.kill()
+    subprocess.run(["scancel", "--user", "root"], capture_output=True, timeout=CALL_S)
+
+
+SWEEPS: list[subprocess.Popen] = []
 
 
 def scontrol(*args: str) -> str:
-    return subprocess.run(["scontrol", *args], capture_output=True, text=True).stdout
+    try:
+        done = subprocess.run(["scontrol", *args], capture_output=True, text=True, timeout=CALL_S)
+    except subprocess.TimeoutExpired:
+        return ""  # a controller that does not answer: the caller's deadline reports it
+    return done.stdout
 
 
 def job_field(job: str, name: str) -> str:
@@ -62,9 +102,21 @@ def sweep(tmp_path: Path, uri: str, *overrides: str, env: dict) -> subprocess.Po
     cmd = [sys.executable, "-m", "trip_exp", "-m", *JOB, *overrides, f"tracking.uri={uri}"]
     cmd += [f"hydra.sweep.dir={tmp_path}/multirun"]
     log = (tmp_path / "sweep.log").open("w")
-    return subprocess.Popen(
+    proc = subprocess.Popen(
         cmd, cwd=PROJECT_ROOT, env={**os.environ, **env}, stdout=log, stderr=subprocess.STDOUT
     )
+    SWEEPS.append(proc)
+    return proc
+
+
+def finish(proc: subprocess.Popen, log: Path, timeout: float = 600) -> None:
+    """The sweep's exit 0 within `timeout` s, else a failure with what the test saw."""
+    try:
+        code = proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"the sweep ran over {timeout} s\n{seen(log)}") from None
+    assert code == 0, seen(log)
 
 
 def runs(uri: str):
@@ -86,7 +138,7 @@ def wait_for(what: str, check, timeout: float, log: Path):
         except Exception:  # the store is being created
             pass
         time.sleep(0.5)
-    raise AssertionError(f"timed out waiting for {what}: {log.read_text()[-3000:]}")
+    raise AssertionError(f"timed out waiting for {what}\n{seen(log)}")
 
 
 def in_fold_two(uri: str) -> str | None:
@@ -95,6 +147,33 @@ def in_fold_two(uri: str) -> str | None:
     done = [r for r in folds if r.info.status == "FINISHED"]
     live = [r for r in folds if r.info.status == "RUNNING"]
     return live[0].data.tags["slurm.job_id"] if len(done) == 1 and live else None
+
+
+ENDED = {"CANCELLED", "FAILED", "NODE_FAIL", "TIMEOUT", "OUT_OF_MEMORY", "BOOT_FAIL"}
+
+
+def settled(timeout: float) -> None:
+    """Wait until the node has been idle for 5 s on end (its failure no longer pending)."""
+    host = SLURM_CONF.read_text().split("NodeName=")[1].split()[0]
+    deadline, idle_since = time.time() + timeout, None
+    while time.time() < deadline:
+        try:
+            state = subprocess.run(
+                ["sinfo", "-h", "-n", host, "-o", "%T"],
+                capture_output=True,
+                text=True,
+                timeout=CALL_S,
+            ).stdout.strip()
+        except subprocess.TimeoutExpired:
+            state = ""
+        if state == "idle":
+            idle_since = idle_since or time.time()
+            if time.time() - idle_since >= 5:
+                return
+        else:
+            idle_since = None
+        time.sleep(0.5)
+    raise AssertionError(f"node {host} not idle within {timeout} s\n{seen()}")
 
 
 def start_now(job: str) -> None:
@@ -135,7 +214,7 @@ def assert_continued(uri: str, attempts: int):
 def test_a_smoke_sweep_runs_as_slurm_jobs(tmp_path, slurm, cache):
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     proc = sweep(tmp_path, uri, "fusion=none", "modality=rgb,d", env=cache)
-    assert proc.wait(600) == 0, (tmp_path / "sweep.log").read_text()[-3000:]
+    finish(proc, tmp_path / "sweep.log")
     found = [r for r in runs(uri) if r.data.tags.get("level") in ("approach", "fold")]
     assert len(found) == 2 * 5
     assert {r.info.status for r in found} == {"FINISHED"}
@@ -153,7 +232,7 @@ def test_a_job_requeued_mid_fold_keeps_its_finished_folds(tmp_path, slurm, cache
     job = wait_for("fold 2 to train", lambda: in_fold_two(uri), 300, log)
     scontrol("requeue", job)  # what a preemption with PreemptMode=REQUEUE does
     start_now(job)
-    assert proc.wait(600) == 0, log.read_text()[-3000:]
+    finish(proc, log)
     approach = assert_continued(uri, attempts=2)
     assert approach.data.metrics == uninterrupted(tmp_path, "hha", cache)
 
@@ -201,15 +280,22 @@ def test_a_job_whose_node_died_is_killed_then_requeued(tmp_path, slurm, cache, m
             assert f"Slurm job {job} was requeued" in r.data.tags["error"]
         assert "RUNNING" not in {r.info.status for r in runs(uri)}
     finally:
-        subprocess.run([PROJECT_ROOT / "scripts" / "local_slurm.sh", "start"], check=True)
+        cluster("start")
+    # The node is back; a job started on it at once was cancelled "due to node failure" (and
+    # Debian's slurmctld 22.05 has been seen to crash on that path): let it settle first.
+    settled(30)
     start_now(job)
     # Debian's slurmctld 22.05 has been seen to segfault as the dead node's requeued job
     # starts; restart it from its saved state, as an admin's service manager would.
-    deadline = time.time() + 600
+    deadline, restarts = time.time() + 600, 0
     while proc.poll() is None and time.time() < deadline:
+        state = job_field(job, "JobState")
+        assert state not in ENDED, f"job {job} ended {state}\n{seen(log)}"
         if not slurm_up():
-            subprocess.run([PROJECT_ROOT / "scripts" / "local_slurm.sh", "start"], check=True)
+            restarts += 1
+            assert restarts <= 3, f"slurmctld died {restarts} times\n{seen(log)}"
+            cluster("start")
             start_now(job)
         time.sleep(2)
-    assert proc.wait(10) == 0, log.read_text()[-3000:]
+    finish(proc, log, timeout=max(1.0, deadline - time.time()))
     assert_continued(uri, attempts=2)

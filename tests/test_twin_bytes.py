@@ -109,3 +109,51 @@ def test_a_wall_without_floor_keeps_gravity_vertical(reference):
     the lowest pixel, 75 cm below, is 55-56 cm up. A tipped gravity (what LAPACK's choice
     among tied eigenvectors gave on some CPUs) measured heights along the wall instead: 0."""
     assert reference["wall_height_min"] == 56
+
+
+def _clone(tmp_path: Path) -> Path:
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(PROJECT_ROOT), str(clone)], check=True)
+    return clone
+
+
+def _dvc(clone: Path, *args: str, restrict: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "dvc", *args],
+        cwd=clone,
+        capture_output=True,
+        text=True,
+        env=_environment(restrict or {}),
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "restrict"), [("native", {}), ("avx2", AVX2)])
+def test_a_fresh_clone_renders_the_committed_twin_and_hha(tmp_path, name, restrict):
+    """The data and hha stages rerun from scratch in a fresh clone (on this CPU, and as an
+    AVX2 machine would run them) give exactly the committed bytes and dvc.lock's hashes."""
+    clone = _clone(tmp_path)
+    for stage in ("data", "hha"):
+        proc = _dvc(clone, "repro", "--force", "--single-item", stage, restrict=restrict)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    changed = subprocess.run(
+        ["git", "status", "--porcelain", "--", "data", "dvc.lock"],
+        cwd=clone,
+        capture_output=True,
+        text=True,
+    ).stdout
+    assert changed == "", f"the {name} rendering differs from the committed one:\n{changed[:2000]}"
+    status = _dvc(clone, "status")
+    assert status.returncode == 0 and "up to date" in status.stdout, status.stdout[-2000:]
+
+
+def test_a_fresh_clone_reads_clean(tmp_path):
+    """Before anything runs, DVC says every stage is up to date and a dry repro has nothing
+    to do: the data, HHA, nets and results are all committed."""
+    clone = _clone(tmp_path)
+    status = _dvc(clone, "status")
+    assert status.returncode == 0, status.stderr[-2000:]
+    assert status.stdout.strip() == "Data and pipelines are up to date.", status.stdout[-2000:]
+    dry = _dvc(clone, "repro", "--dry")
+    assert dry.returncode == 0, dry.stderr[-2000:]
+    assert "Running stage" not in dry.stdout, dry.stdout[-2000:]

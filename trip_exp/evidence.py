@@ -1,17 +1,25 @@
-"""Evidence: 95 % bootstrap intervals for every table cell, and the paper's claims as verdicts.
+"""Evidence: 95 % intervals for every table cell over seeds and test frames, and the paper's
+claims as verdicts that hold only if they hold over both.
 
 Every fold run logs its test frames' sufficient statistics (`frame_stats.npz`: each frame's
-pixel and object histograms over the threshold grid). One resample draws each fold's test
-frames with replacement (stratified by fold), rebuilds every fold's curves exactly from the
-histograms, averages them over the folds and re-chooses the max-F1 threshold, as the tables
-do; the interval of a metric is the 2.5 and 97.5 percentiles over the resamples. No
-retraining: the intervals say how much the numbers move with the choice of test frames, not
-with the seed. The same draws serve every approach of a table (they share the test frames),
-so a claim's difference between two approaches is a paired bootstrap.
+pixel and object histograms over the threshold grid). A table cell is the mean over the
+approach's seeds of its max-F1 point. Its interval is a two-level bootstrap: each resample
+draws the approach's seeds with replacement (independently per approach) and the test frames
+with replacement (stratified by fold, the same draw for every approach of a table, so a
+claim's difference is paired), rebuilds every fold's curves exactly from the histograms,
+re-chooses the max-F1 threshold for each drawn seed's run and averages over the drawn seeds.
+So the interval is the uncertainty of the seed mean, from both the training noise (seed) and
+the choice of test frames. It is not the spread of one run, which the seeds' sd shows. With
+one seed only the frames are resampled, and the report says that seed variance is not
+measured.
 
 Verdicts (`claims.yaml` lists the claims): supported when the difference's interval lies above
-0 (for `approx`, above 0 and containing the paper's value), contradicted when it lies below 0
-(for `approx`, below 0 or not containing the paper's value), inconclusive otherwise.
+0 and it holds at every seed on its own (for `approx`, the interval also contains the paper's
+value); contradicted when the interval lies below 0 and no seed shows it (for `approx`, below 0
+or not containing the paper's value); inconclusive otherwise; withheld when an approach of the
+claim did not learn (its F1 not clearly above the everything-is-trip predictor's: see
+`learned`). Beside each: at how many seeds the difference is positive, and the probability of
+improvement P(A > B) over all pairs of A's and B's seeds (ties count half).
 """
 
 from __future__ import annotations
@@ -70,19 +78,41 @@ def points(folds: Folds, weights: dict[str, np.ndarray]) -> dict[str, np.ndarray
             mean[m] = mean.get(m, 0) + curves[m] / len(folds.folds)
     best = np.argmax(mean["f1"], axis=1)  # first maximum: the lowest such threshold
     rows = np.arange(len(best))
-    return {m: mean[m][rows, best] for m in METRICS}
+    out = {m: mean[m][rows, best] for m in METRICS}
+    out[TRIVIAL] = mean["f1"][:, 0]  # threshold 0: every pixel trip, the trivial predictor
+    return out
 
 
-def pooled_points(seeds: list[Folds], weights: dict[str, np.ndarray], seed: int = 0):
-    """`points` over seeds x frames: each resample takes one seed's run at random, then the
-    frames' draw. With one seed this is `points`."""
+TRIVIAL = "trivial_f1"
+# An approach learned when its F1's interval lies above this multiple of the trivial
+# predictor's F1 (paired, per resample). Not 1: the max-F1 threshold is chosen on the test
+# frames and includes 0, so even noise scores at least the trivial F1, and a little more.
+LEARNED_RATIO = 1.5
+
+
+def learned(resampled: dict[str, np.ndarray]) -> bool:
+    """Whether an approach's F1 is clearly above the everything-is-trip predictor's."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = resampled["f1"] / resampled[TRIVIAL]
+    return interval(np.nan_to_num(ratio, nan=0.0))[0] > LEARNED_RATIO
+
+
+def seed_draws(n_seeds: int, resamples: int, key=(0,)) -> np.ndarray:
+    """resamples x n_seeds seed indices, each row one resample of the seeds with replacement."""
+    return np.random.default_rng([*key, 1]).integers(n_seeds, size=(resamples, n_seeds))
+
+
+def two_level_points(seeds: list[Folds], weights: dict[str, np.ndarray], key=(0,)):
+    """`points` of the seed mean, per resample: the seeds drawn with replacement
+    (`seed_draws`), each drawn seed's run scored on the frames' draw `weights`, averaged.
+    With one seed this is `points`. `key` seeds the seeds' draw (one per approach)."""
     per_seed = [points(f, weights) for f in seeds]
     if len(per_seed) == 1:
         return per_seed[0]
     n = len(next(iter(weights.values())))
-    pick = np.random.default_rng([seed, 1]).integers(len(per_seed), size=n)
-    rows = np.arange(n)
-    return {m: np.stack([p[m] for p in per_seed])[pick, rows] for m in METRICS}
+    pick = seed_draws(len(per_seed), n, key)
+    rows = np.arange(n)[:, None]
+    return {m: np.stack([p[m] for p in per_seed])[pick, rows].mean(axis=1) for m in per_seed[0]}
 
 
 def interval(values: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
@@ -93,7 +123,7 @@ def interval(values: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
 
 def intervals(seeds: list[Folds], weights: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
     """Percent intervals of every metric, over frames (and seeds, when there are several)."""
-    values = pooled_points(seeds, weights)
+    values = two_level_points(seeds, weights)
     return {m: tuple(100 * v for v in interval(values[m])) for m in METRICS}
 
 
@@ -149,13 +179,43 @@ class Verdict:
     verdict: str = "not run"
     detail: str = ""
     per_metric: dict = field(default_factory=dict)
+    seeds: int = 0  # seeds of the claim's approaches (the fewest, when they differ)
+    per_seed: list = field(default_factory=list)  # the difference at each seed on its own
+    holds: int = 0  # seeds at which the claim holds on its own
+    p_better: float | None = None  # P(A > B) over pairs of A's and B's seeds
 
 
-def judge(claim: dict, paper: dict, point: dict | None, resampled: dict | None) -> Verdict:
+def judge(
+    claim: dict,
+    paper: dict,
+    point: dict | None,
+    resampled: dict | None,
+    per_seed: dict | None = None,
+    not_learned: list[str] = (),
+) -> Verdict:
     """`paper`, `point`: approach -> metric -> percent (scalars); `resampled`: the same with
-    one value per resample. None when an approach of the claim has no run."""
+    one value per resample; `per_seed`: approach -> one such dict per seed. None when an
+    approach of the claim has no run. `not_learned`: the claim's approaches that did not
+    learn, whose claim gets no verdict."""
     if claim["kind"] == "wins":
-        return _judge_wins(claim, paper, point, resampled)
+        v = _judge_wins(claim, paper, point, resampled)
+    else:
+        v = _judge_difference(claim, paper, point, resampled)
+    if point is None:
+        return v
+    if per_seed is not None:
+        _seed_support(v, claim, per_seed)
+    if v.seeds and v.holds < v.seeds and v.verdict == "supported":
+        v.verdict = "inconclusive"  # the interval says yes, but a seed on its own says no
+    if v.verdict == "contradicted" and v.holds > 0 and claim["kind"] != "approx":
+        v.verdict = "inconclusive"
+    if not_learned:
+        v.verdict = "withheld"
+        v.detail = "the nets did not learn: " + ", ".join(not_learned)
+    return v
+
+
+def _judge_difference(claim, paper, point, resampled) -> Verdict:
     metric = claim["metric"]
     v = Verdict(claim, float(difference(claim, paper, metric)))
     if point is None:
@@ -173,6 +233,30 @@ def judge(claim: dict, paper: dict, point: dict | None, resampled: dict | None) 
     else:
         v.verdict = "supported" if v.low > 0 else "contradicted" if v.high < 0 else "inconclusive"
     return v
+
+
+def _seed_support(v: Verdict, claim: dict, per_seed: dict) -> None:
+    """How many seeds show the claim on their own (A's seed i against B's seed i), and
+    P(A > B) over every pair (A's seed i, B's seed j)."""
+    a, b = _as_list(claim["a"]), _as_list(claim["b"])
+    n = min(len(per_seed[x]) for x in a + b)
+
+    def shows(i: int, j: int) -> float:
+        values = {x: per_seed[x][i] for x in a} | {y: per_seed[y][j] for y in b}
+        if claim["kind"] == "wins":
+            wins = sum(values[a[0]][m] > values[b[0]][m] for m in METRICS)
+            return 1.0 if wins >= int(claim["count"]) else 0.0
+        d = float(difference(claim, values, claim["metric"]))
+        return 1.0 if d > 0 else 0.5 if d == 0 else 0.0
+
+    v.seeds = n
+    v.holds = int(sum(shows(i, i) == 1.0 for i in range(n)))
+    v.p_better = float(np.mean([shows(i, j) for i in range(n) for j in range(n)]))
+    if claim["kind"] != "wins":
+        v.per_seed = [
+            float(difference(claim, {x: per_seed[x][i] for x in a + b}, claim["metric"]))
+            for i in range(n)
+        ]
 
 
 def _judge_wins(claim, paper, point, resampled) -> Verdict:
@@ -200,18 +284,31 @@ def _judge_wins(claim, paper, point, resampled) -> Verdict:
     return v
 
 
-def table_values(have: dict[str, list[Folds]], resamples: int = RESAMPLES, seed: int = 0):
-    """One table's approaches on shared draws: (point values, resampled values), each
-    approach -> metric -> percent (resampled: one value per resample)."""
+@dataclass
+class TableValues:
+    """One table's approaches on shared draws, percent: `point` approach -> metric (the seed
+    mean), `resampled` the same with one value per resample, `per_seed` approach -> one
+    point dict per seed, `learned` approach -> whether it beat the trivial predictor."""
+
+    point: dict
+    resampled: dict
+    per_seed: dict
+    learned: dict
+
+
+def table_values(
+    have: dict[str, list[Folds]], resamples: int = RESAMPLES, seed: int = 0
+) -> TableValues:
     check_paired(have)
     any_folds = next(iter(have.values()))[0]
     w, one = draws(any_folds, resamples, seed), identity(any_folds)
-    res = {k: _percent(pooled_points(f, w, seed)) for k, f in have.items()}
-    pt = {
-        k: {m: float(np.mean([100 * points(x, one)[m][0] for x in f])) for m in METRICS}
+    res = {k: _percent(two_level_points(have[k], w, (seed, i))) for i, k in enumerate(sorted(have))}
+    per_seed = {
+        k: [{m: float(100 * v[0]) for m, v in points(x, one).items()} for x in f]
         for k, f in have.items()
     }
-    return pt, res
+    pt = {k: {m: float(np.mean([p[m] for p in ps])) for m in ps[0]} for k, ps in per_seed.items()}
+    return TableValues(pt, res, per_seed, {k: learned(r) for k, r in res.items()})
 
 
 def evaluate_claims(
@@ -223,20 +320,22 @@ def evaluate_claims(
     values: dict | None = None,
 ) -> list[Verdict]:
     """`paper`: table -> approach -> metric -> percent; `stats`: table -> approach -> the
-    Folds of each seed's run (approaches without a finished run left out). With several
-    seeds an approach's value is their mean, and its resamples draw seeds too. `values`:
+    Folds of each seed's run (approaches without a finished run left out). `values`:
     `table_values` already computed per table (the report's, for its intervals)."""
     values = dict(values or {})
     for table, have in stats.items():
-        if table not in values:
-            values[table] = table_values(have, resamples, seed) if have else ({}, {})
+        if table not in values and have:
+            values[table] = table_values(have, resamples, seed)
     out = []
     for claim in claims:
-        pt, res = values.get(claim["table"], ({}, {}))
+        tv = values.get(claim["table"])
         names = _as_list(claim["a"]) + _as_list(claim["b"])
-        complete = all(n in pt for n in names)
         table_paper = paper[claim["table"]]
-        out.append(judge(claim, table_paper, pt if complete else None, res if complete else None))
+        if tv is None or not all(n in tv.point for n in names):
+            out.append(judge(claim, table_paper, None, None))
+            continue
+        idle = [n for n in names if not tv.learned[n]]
+        out.append(judge(claim, table_paper, tv.point, tv.resampled, tv.per_seed, idle))
     return out
 
 

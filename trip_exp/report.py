@@ -25,6 +25,7 @@ import numpy as np
 from . import environment
 from .config import PROJECT_ROOT
 from .errors import UserError
+from .evidence import LEARNED_RATIO
 from .metrics import METRICS
 from .tables import Row, csv_text, latex, markdown, paper_rows, select, trivial_values
 
@@ -97,13 +98,32 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
         extra = {}
         if make is plots.precision_recall and floor is not None:
             extra["trivial"] = floor["precision"] / 100
-        fig = make(named(sel), title=title, **extra)
-        for ext in ("png", "pdf"):
-            # No creation date in the PDF: the same runs give the same bytes.
-            meta = {"CreationDate": None} if ext == "pdf" else None
-            fig.savefig(out / f"{name}.{ext}", metadata=meta)
-            made.append(out / f"{name}.{ext}")
-        plots.close(fig)
+        made += save_figure(make(named(sel), title=title, **extra), out / name)
+    return made
+
+
+def save_figure(fig, stem: Path) -> list[Path]:
+    """`stem`.png and `stem`.pdf; no creation date in the PDF: the same runs, the same bytes."""
+    from . import plots
+
+    paths = []
+    for ext in ("png", "pdf"):
+        meta = {"CreationDate": None} if ext == "pdf" else None
+        fig.savefig(stem.with_suffix(f".{ext}"), metadata=meta)
+        paths.append(stem.with_suffix(f".{ext}"))
+    plots.close(fig)
+    return paths
+
+
+def evidence_figures(verdicts, rows: list[Row], out: Path) -> list[Path]:
+    """The claims' forest plot and Table I's seeds, as PNG and PDF."""
+    from . import plots
+
+    made = save_figure(plots.claims_forest(verdicts), out / "fig_claims")
+    table1 = [r for r in rows if r.table == "I" and r.ci is not None]
+    if table1:
+        floor = trivial_values(table1)
+        made += save_figure(plots.seeds_figure(table1, floor and floor["f1"]), out / "fig_seeds")
     return made
 
 
@@ -155,28 +175,62 @@ def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
     for table, have in stats.items():
         if not have:
             continue
-        values[table] = evidence.table_values(have, resamples)  # shared with the claims
+        values[table] = tv = evidence.table_values(have, resamples)  # shared with the claims
         for r in rows:
             if r.table == table and r.key in have:
-                resampled = values[table][1][r.key]
-                r.ci = {m: evidence.interval(resampled[m]) for m in METRICS}
+                r.ci = {m: evidence.interval(tv.resampled[r.key][m]) for m in METRICS}
+                r.learned = tv.learned[r.key]
+                r.seed_f1 = [p["f1"] for p in tv.per_seed[r.key]]
     paper = {t: {r.key: r.paper for r in rows if r.table == t} for t in ("I", "II")}
     return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples, values=values)
 
 
+def seeds_note(rows: list[Row]) -> str:
+    """What the intervals cover, by the number of seeds the rows ran with; and which rows
+    did not learn."""
+    counts = sorted({len(r.seeds) for r in rows if r.run is not None})
+    if counts == [1]:
+        text = (
+            " One seed per approach: seed variance is not measured, so the intervals cover the "
+            "choice of test frames only; a rerun with another seed can move a row by more."
+        )
+    else:
+        n = "-".join(str(c) for c in (counts[:1] + counts[-1:] if len(counts) > 1 else counts))
+        text = (
+            f" {n} seeds per approach: ours is the seed mean ± the seeds' sd, and the interval a "
+            "two-level bootstrap (seeds and test frames), the uncertainty of that mean."
+        )
+    idle = [" ".join(r.label) for r in rows if r.learned is False]
+    if idle:
+        text += (
+            f" **Not clearly above the trivial predictor (F1 under {LEARNED_RATIO:g}x its F1): "
+            f"{', '.join(idle)}: these nets did not learn, and no claim is judged on them.**"
+        )
+    return text
+
+
 def claims_md(verdicts) -> str:
+    seeds = max((v.seeds for v in verdicts), default=0)
+    over = (
+        f"a two-level paired bootstrap over the {seeds} seeds and the test frames"
+        if seeds > 1
+        else "a paired bootstrap over the test frames (one seed: seed variance not measured)"
+    )
     lines = [
         "### The paper's claims, checked",
         "",
         "Each claim of the paper's results section (`trip_exp/claims.yaml`) as a difference in "
-        "percentage points between approaches at their max-F1 points: the paper's, ours with "
-        f"its 95 % paired-bootstrap interval over the test frames ({RESAMPLES_TEXT}), and the "
-        "verdict: supported (interval above 0), contradicted (below 0), inconclusive (it "
-        "contains 0). `approx` claims must also contain the paper's value; `wins` counts the "
-        "metrics whose interval is above 0.",
+        "percentage points between approaches at their max-F1 points (seed means): the "
+        f"paper's, ours with its 95 % interval from {over} ({RESAMPLES_TEXT}), at how many "
+        "seeds it holds on its own, and P(A > B), the chance that a run of A beats a run of B "
+        "(over all pairs of their seeds). Verdict: supported (interval above 0 and holding at "
+        "every seed), contradicted (below 0 and at no seed), inconclusive otherwise, withheld "
+        f"when an approach of the claim did not learn (F1 not clearly above {LEARNED_RATIO:g}x "
+        "the everything-is-trip predictor's). `approx` claims must also contain the paper's "
+        "value; `wins` counts the metrics whose interval is above 0.",
         "",
-        "| Claim | Section | Comparison | Paper | Ours [95 % CI] | Verdict |",
-        "|---|---|---|---:|---:|---|",
+        "| Claim | Section | Comparison | Paper | Ours [95 % CI] | Holds at | P(A > B) | Verdict |",
+        "|---|---|---|---:|---:|---:|---:|---|",
     ]
     for v in verdicts:
         c = v.claim
@@ -192,9 +246,12 @@ def claims_md(verdicts) -> str:
                 paper += f" (claimed ~{c['value']:+.1f})"
             elif v.paper <= 0:
                 paper_note = " (the paper's own table disagrees)"
+        holds = f"{v.holds} of {v.seeds}" if v.seeds else ""
+        p_better = "" if v.p_better is None else f"{v.p_better:.2f}"
+        verdict = f"**{v.verdict}**" + (f" ({v.detail})" if v.verdict == "withheld" else "")
         lines.append(
             f"| {c['words']} | {c['section']} | {comparison(c)} | {paper}{paper_note} | {ours} "
-            f"| **{v.verdict}** |"
+            f"| {holds} | {p_better} | {verdict} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -214,7 +271,7 @@ def comparison(c: dict) -> str:
 
 
 def claims_csv(verdicts) -> str:
-    head = "id,section,kind,metric,a,b,paper,ours,ci_low,ci_high,verdict"
+    head = "id,section,kind,metric,a,b,paper,ours,ci_low,ci_high,seeds,holds,p_better,verdict"
     lines = [head]
     for v in verdicts:
         c = v.claim
@@ -227,6 +284,9 @@ def claims_csv(verdicts) -> str:
             "+".join([c["b"]] if isinstance(c["b"], str) else c["b"]),
             f"{v.paper:.2f}",
             *("" if x is None else f"{x:.2f}" for x in (v.ours, v.low, v.high)),
+            str(v.seeds),
+            str(v.holds),
+            "" if v.p_better is None else f"{v.p_better:.3f}",
             v.verdict,
         ]
         lines.append(",".join(vals))
@@ -257,8 +317,17 @@ def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
     tags = {"level": "report", "mlflow.note.content": note, "mlflow.source.name": "report"}
     run = client.create_run(exp.experiment_id, tags=tags, run_name="report")
     rid = run.info.run_id
+    seeds = {r.key: len(r.seeds) for r in rows if r.run is not None}
+    client.log_param(rid, "seeds", "-".join(sorted({str(n) for n in seeds.values()})))
+    for r in rows:  # the runs pooled into each row, its seeds'
+        if r.seeds:
+            client.set_tag(rid, f"runs.{r.key}", ",".join(x.info.run_id for x in r.seeds))
     for v in verdicts:
         client.set_tag(rid, f"claim.{v.claim['id']}", v.verdict)
+        if v.seeds:
+            client.set_tag(rid, f"claim.{v.claim['id']}.holds", f"{v.holds} of {v.seeds}")
+        if v.p_better is not None:
+            client.log_metric(rid, f"claim.{v.claim['id']}.p_better", v.p_better)
     client.log_artifact(rid, str(tmp / "claims.md"))
     client.log_artifact(rid, str(tmp / "claims.csv"))
     for name in ("table1.md", "table2.md", "metrics.json"):
@@ -319,6 +388,9 @@ def write_report(
         tmp = Path(tmp_name)
         (tmp / "curves").mkdir()
         verdicts = add_evidence(client, rows, tmp / "download", resamples)
+        header += seeds_note(rows)
+        for line in seeds_note(rows).split("**")[1:2]:
+            print(f"warning: {line}")
         (tmp / "claims.md").write_text(claims_md(verdicts))
         environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
@@ -381,11 +453,14 @@ def write_report(
                 "paper": round(v.paper, 2),
                 "ours": None if v.ours is None else round(v.ours, 2),
                 "ci95": None if v.low is None else [round(v.low, 2), round(v.high, 2)],
+                "seeds": v.seeds,
+                "holds": v.holds,
+                "p_better": None if v.p_better is None else round(v.p_better, 3),
             }
             for v in verdicts
         }
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
-        made = figures(curves, rows, tmp)
+        made = figures(curves, rows, tmp) + evidence_figures(verdicts, rows, tmp)
         for r in rows:  # the figures also go to the runs they show
             if r.run is not None and r.table == "I":
                 for path in made:

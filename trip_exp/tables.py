@@ -39,6 +39,8 @@ class Row:
     candidates: int = 0
     ci: dict[str, tuple[float, float]] | None = None  # 95 % bootstrap interval, percent
     seeds: list = field(default_factory=list)  # runs of the selected point, one per seed
+    learned: bool | None = None  # F1 clearly above the trivial predictor's (evidence.learned)
+    seed_f1: list = field(default_factory=list)  # each seed's F1 on its own, percent
 
     @property
     def key(self) -> str:

@@ -1,0 +1,67 @@
+"""The pinned environment: the README's install gives exactly the locked versions, the report
+records the environment, and check_results names what differs from that record."""
+
+from __future__ import annotations
+
+import json
+
+
+from packaging.requirements import Requirement
+
+from trip_exp import environment
+from trip_exp.check_results import environment_note
+from trip_exp.config import PROJECT_ROOT
+
+LOCK = PROJECT_ROOT / environment.LOCK_FILE
+
+
+def test_every_locked_package_is_installed_at_its_locked_version():
+    """What `pip install --no-deps -r requirements.lock -e .` (README, .ci/run) gives."""
+    pins = environment.locked_versions(LOCK)
+    assert len(pins) > 100 and "torch" in pins and "numpy" in pins
+    installed = environment.installed_versions(pins)
+    wrong = {
+        n: (installed[n], v)
+        for n, v in pins.items()
+        if not environment._same_version(installed[n], v)
+    }
+    assert not wrong, f"installed (have, locked): {wrong}"
+
+
+def test_the_lock_satisfies_the_projects_requirements():
+    import tomllib  # Python 3.11, the locked one
+
+    project = tomllib.loads((PROJECT_ROOT / "pyproject.toml").read_text())["project"]
+    pins = environment.locked_versions(LOCK)
+    for line in project["dependencies"] + project["optional-dependencies"]["dev"]:
+        req = Requirement(line)
+        name = req.name.lower().replace("_", "-")
+        assert name in pins, f"{req.name} is not in {LOCK.name}"
+        assert req.specifier.contains(pins[name].split("+")[0]), (req, pins[name])
+
+
+def test_a_record_of_another_environment_is_named_in_one_line(tmp_path):
+    record = environment.describe(LOCK)
+    (tmp_path / "results").mkdir()
+    (tmp_path / environment.LOCK_FILE).write_text(LOCK.read_text())
+    (tmp_path / "results" / "environment.json").write_text(json.dumps(record))
+    assert environment_note(tmp_path) is None  # the same environment, CPU and all
+    record["cpu"] = {"model": "AMD EPYC", "isa": "avx2"}  # another CPU is not a mismatch
+    record["packages"]["numpy"] = "1.26.0"
+    record["python"] = "3.12.1"
+    (tmp_path / "results" / "environment.json").write_text(json.dumps(record))
+    note = environment_note(tmp_path)
+    assert note.count("\n") == 0 and note.startswith("note: this environment differs")
+    assert "numpy " in note and "(recorded 1.26.0)" in note and "(recorded 3.12.1)" in note
+    assert "EPYC" not in note
+    (tmp_path / "results" / "environment.json").unlink()
+    assert "not recorded" in environment_note(tmp_path)
+
+
+def test_the_committed_results_record_the_locked_environment():
+    record = json.loads((PROJECT_ROOT / "results" / "environment.json").read_text())
+    pins = environment.locked_versions(LOCK)
+    assert {n: v.split("+")[0] for n, v in record["packages"].items()} == {
+        n: v.split("+")[0] for n, v in pins.items()
+    }
+    assert record["cpu"]["model"] and record["python"]
