@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-
 from packaging.requirements import Requirement
 
 from trip_exp import environment
