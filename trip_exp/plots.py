@@ -101,7 +101,7 @@ def claims_forest(verdicts) -> Figure:
         plt.Line2D([], [], color="black", ls="", marker="x", label="paper"),
     ]
     ax.legend(handles=handles, fontsize=7, loc="lower right")
-    ax.set_title("The paper's claims: ours [95 % interval], seeds and the paper's", fontsize=10)
+    ax.set_title("The paper's claims: ours [95 %], each seed, the paper's", fontsize=10)
     fig.tight_layout()
     return fig
 
