@@ -5,7 +5,7 @@
 # numbers and verdicts move. Usage, in a scratch clone:  scripts/as_avx2.sh dvc repro --force
 set -euo pipefail
 export NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
-export OPENCV_CPU_DISABLE="AVX512_SKX"
+export OPENCV_CPU_DISABLE="AVX512F,AVX512-SKX,AVX512-CLX,AVX512-COMMON,AVX512-ICL"
 export ONEDNN_MAX_CPU_ISA=AVX2
 export ATEN_CPU_CAPABILITY=avx2
 export MKL_ENABLE_INSTRUCTIONS=AVX2

@@ -236,15 +236,22 @@ def run_pipeline(tmp_path, grid: bool):
         "metrics.json",
         "fig_pr_fusion.png",
         "fig_iou_objdet.pdf",
+        "fig_claims.png",
+        "fig_seeds.pdf",
+        "environment.json",
     ):
         assert (repo / "results" / name).is_file(), name
     table = (repo / "results" / "table1.md").read_text()
     assert "no finished run" not in table  # all 11 approaches
     assert "| Trivial | everything trip |" in table and "[" in table  # baseline, intervals
     claims = (repo / "results" / "claims.md").read_text()
-    assert claims.count("**supported**") + claims.count("**contradicted**") + claims.count(
-        "**inconclusive**"
-    ) == len(yaml.safe_load((PROJECT_ROOT / "trip_exp" / "claims.yaml").read_text())["claims"])
+    verdicts = ("supported", "contradicted", "inconclusive", "withheld")
+    assert sum(claims.count(f"**{v}**") for v in verdicts) == len(
+        yaml.safe_load((PROJECT_ROOT / "trip_exp" / "claims.yaml").read_text())["claims"]
+    )
+    # The smoke profile's nets barely beat the trivial predictor: no verdict from them.
+    assert "**withheld** (the nets did not learn:" in claims
+    assert "these nets did not learn" in table and "seed variance is not measured" in table
     metrics = json.loads((repo / "results" / "metrics.json").read_text())
     assert "f1_ci95_low" in metrics["table1"]["late_prop-hha"] and "claims" in metrics
     again = dvc(repo, "repro")
