@@ -497,7 +497,13 @@ def main(argv: list[str] | None = None) -> int:
         help="MLflow experiment (default: trip_exp-<profile>-<data>, what `python -m trip_exp` "
         "logs to; dvc repro logs to dvc-<profile>)",
     )
-    parser.add_argument("--out", type=Path, default=PROJECT_ROOT / "results")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the folder to write (default: ./reports/<experiment>; the committed results/ "
+        "only the DVC report stage writes, with --out results)",
+    )
     parser.add_argument(
         "--receipts",
         type=Path,
@@ -510,6 +516,7 @@ def main(argv: list[str] | None = None) -> int:
     uri = args.tracking_uri or default_uri()
     try:
         experiment = args.experiment or f"trip_exp-{args.profile}-{args.data}"
+        args.out = args.out or Path("reports") / experiment
         rows = write_report(uri, experiment, args.out, args.receipts)
     except ReportError as err:
         print(f"error: {err}", file=sys.stderr)
