@@ -52,15 +52,20 @@ def server():
         "PG_PORT": str(free_port()),
         "MLFLOW_WORKERS": "4",
     }
-    started = subprocess.run([SCRIPT, "start"], env=env, capture_output=True, text=True)
+    # Every call bounded in time: a server that hangs fails the test with its output.
+    started = subprocess.run(
+        [SCRIPT, "start"], env=env, capture_output=True, text=True, timeout=300
+    )
     try:
         assert started.returncode == 0, started.stderr + started.stdout
-        added = subprocess.run([SCRIPT, "add-user", "lab"], env=env, capture_output=True, text=True)
+        added = subprocess.run(
+            [SCRIPT, "add-user", "lab"], env=env, capture_output=True, text=True, timeout=120
+        )
         assert added.returncode == 0, added.stderr
         login = dict(kv.split("=", 1) for kv in added.stdout.split()[1:])
         yield {"url": f"http://127.0.0.1:{port}", "folder": folder, "login": login, "env": env}
     finally:
-        subprocess.run([SCRIPT, "stop"], env=env, capture_output=True)
+        subprocess.run([SCRIPT, "stop"], env=env, capture_output=True, timeout=120)
         shutil.rmtree(folder, ignore_errors=True)
 
 
@@ -90,6 +95,7 @@ def test_a_request_without_a_login_is_refused(server, tmp_path):
         env=env,
         capture_output=True,
         text=True,
+        timeout=600,
     )
     assert job.returncode == 2
     lines = job.stderr.strip().splitlines()
@@ -160,7 +166,11 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
 
         # Another lab member logs to the same experiment (the script's EDIT default).
         added = subprocess.run(
-            [SCRIPT, "add-user", "bob"], env=server["env"], capture_output=True, text=True
+            [SCRIPT, "add-user", "bob"],
+            env=server["env"],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
         bob = dict(kv.split("=", 1) for kv in added.stdout.split()[1:])
         job = module(
