@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import run_app
+from helpers import run_app
 from hydra import compose, initialize_config_dir
 
 from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, check_approach, options

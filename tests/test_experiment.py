@@ -12,8 +12,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-from conftest import run_app as app
-from conftest import start_app, start_mlflow, stop_mlflow
+from helpers import run_app as app
+from helpers import start_app, start_mlflow, stop_mlflow
 from mlflow.tracking import MlflowClient
 
 from trip_exp.config import PROJECT_ROOT

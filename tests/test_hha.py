@@ -12,7 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from conftest import make_dataset
+from helpers import make_dataset
 
 from trip_exp.data import discover, hha, read_frame
 from trip_exp.data import twin as s

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.io
-from conftest import SEQS, H, W, make_dataset, object_struct, write_frame
+from helpers import SEQS, H, W, make_dataset, object_struct, write_frame
 
 from trip_exp.data import DataError, discover, iter_frames, read_frame
 

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import H, W, make_dataset
+from helpers import H, W, make_dataset
 
 from trip_exp.metrics import (
     THRESHOLDS,

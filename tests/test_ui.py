@@ -10,7 +10,7 @@ import shutil
 import subprocess
 
 import pytest
-from conftest import run_app, start_mlflow, stop_mlflow
+from helpers import run_app, start_mlflow, stop_mlflow
 
 CHROMIUM = shutil.which("chromium")
 
