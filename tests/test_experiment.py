@@ -402,7 +402,10 @@ runpy.run_module("trip_exp", run_name="__main__")
 """
 
 
-@pytest.mark.parametrize("store", ["writable", "store-full-too"])
+@pytest.mark.parametrize(
+    "store",
+    ["writable", pytest.param("store-full-too", marks=pytest.mark.slow)],  # 8 s each
+)
 def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, cache, store):
     """Artifacts cannot be written: the runs end FAILED. When the store cannot take the end
     either, the one line lists the runs left RUNNING, and the experiment's next run ends

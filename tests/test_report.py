@@ -140,7 +140,9 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     assert len(pooled) == 3 and report.info.status == "FINISHED"
 
 
-def test_the_report_of_your_own_runs_leaves_the_committed_results_alone(tmp_path):
+def test_the_report_of_your_own_runs_leaves_the_committed_results_alone(
+    tmp_path, monkeypatch, capsys
+):
     """`python -m trip_exp.report` as the README shows it writes reports/<experiment>/ in the
     working folder, never the committed results/ (only the DVC stage writes that)."""
     import hashlib
@@ -155,15 +157,10 @@ def test_the_report_of_your_own_runs_leaves_the_committed_results_alone(tmp_path
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     add_run(Tracker(uri, "trip_exp-cpu-synthetic"), "none", "hha", 0.4, val_loss=0.2)
     before = digests()
-    proc = subprocess.run(
-        [sys.executable, "-m", "trip_exp.report", "--tracking-uri", uri],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    monkeypatch.chdir(tmp_path)
+    assert report_main(["--tracking-uri", uri]) == 0
     assert (tmp_path / "reports" / "trip_exp-cpu-synthetic" / "table1.md").is_file()
-    assert "tables and figures in reports/trip_exp-cpu-synthetic" in proc.stdout
+    assert "tables and figures in reports/trip_exp-cpu-synthetic" in capsys.readouterr().out
     assert digests() == before
 
 

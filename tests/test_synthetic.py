@@ -156,6 +156,7 @@ def test_same_seed_same_bytes_different_seed_different(tmp_path):
     assert a.keys() == c.keys() and a != c
 
 
+@pytest.mark.slow  # 9 s; the fast suite renders twins elsewhere (test_twin_bytes.py)
 def test_synth_then_inspect_default_frames(tmp_path):
     out = tmp_path / "twin"
     proc = synth(out, "--height", "68", "--width", "120", "--preview", "--jobs", "2")
