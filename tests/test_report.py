@@ -138,6 +138,8 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     assert report.data.params["seeds"] == "3"
     pooled = report.data.tags["runs.none-hha"].split(",")
     assert len(pooled) == 3 and report.info.status == "FINISHED"
+    logged = {a.path for a in client.list_artifacts(report.info.run_id)}
+    assert {"environment.json", "claims.md", "fig_claims.png"} <= logged
 
 
 def test_the_report_of_your_own_runs_leaves_the_committed_results_alone(

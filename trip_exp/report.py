@@ -329,6 +329,7 @@ def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
         if v.p_better is not None:
             client.log_metric(rid, f"claim.{v.claim['id']}.p_better", v.p_better)
     client.log_artifact(rid, str(tmp / "claims.md"))
+    client.log_artifact(rid, str(tmp / "environment.json"))  # what made these numbers
     client.log_artifact(rid, str(tmp / "claims.csv"))
     for name in ("table1.md", "table2.md", "metrics.json"):
         client.log_artifact(rid, str(tmp / name))
