@@ -203,3 +203,13 @@ def stop_mlflow(proc) -> None:
             return
         except subprocess.TimeoutExpired:
             continue
+
+
+def composed(*overrides):
+    """The app's config for the smoke profile from noise, with `overrides`, in process."""
+    from hydra import compose, initialize_config_dir
+
+    from trip_exp.config import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("config", ["profile=smoke", "model.init=msra", *overrides])

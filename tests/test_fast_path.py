@@ -8,11 +8,11 @@ from functools import partial
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from helpers import composed
 from test_stacked import config as train_config
 from test_stacked import frames
 
-from trip_exp.config import CONF_DIR, options
+from trip_exp.config import options
 from trip_exp.models import FCN32s, build_model, input_channels, place, set_fast_path
 from trip_exp.models.margins import PAD, adjust, axis_plan
 from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
@@ -25,11 +25,6 @@ APPROACHES = [
     for m in options("modality")
     if (f == "none" or m != "rgb") and f != "late_overlay"  # late overlay: two `none` nets
 ]
-
-
-def composed(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("config", ["profile=smoke", "model.init=msra", *overrides])
 
 
 def random_biases(net):

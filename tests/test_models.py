@@ -8,9 +8,9 @@ import struct
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from helpers import composed
 
-from trip_exp.config import CONF_DIR, ConfigError, options
+from trip_exp.config import ConfigError, options
 from trip_exp.models import (
     EarlyFusion,
     FCN32s,
@@ -32,11 +32,6 @@ APPROACHES = [
     (f, m) for f in options("fusion") for m in options("modality") if f == "none" or m != "rgb"
 ]
 WIDTH = 1 / 32
-
-
-def composed(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("config", ["profile=smoke", "model.init=msra", *overrides])
 
 
 @pytest.mark.parametrize(("fusion", "modality"), APPROACHES)
