@@ -56,7 +56,7 @@ def environment_note(repo: Path) -> str | None:
     record = Path(repo) / RECORD
     if not record.exists():
         return f"note: no {RECORD}: the environment that made the results is not recorded"
-    found = differences(json.loads(record.read_text()), Path(repo) / LOCK_FILE)
+    found = differences(json.loads(record.read_text()))
     if not found:
         return None
     return (

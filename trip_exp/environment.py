@@ -68,37 +68,37 @@ def cpu() -> dict[str, str]:
     return {"model": model, "isa": isa}
 
 
-def describe(lock: Path) -> dict:
-    """This process's environment: Python, the C libraries below it, the CPU, and the installed
-    version of every locked package."""
-    pins = locked_versions(lock) if Path(lock).exists() else {}
+def system() -> dict[str, str]:
+    """Python, the platform and the C libraries below it."""
     return {
         "python": platform.python_version(),
         "platform": f"{platform.system()} {platform.machine()}",
         "libc": " ".join(platform.libc_ver()).strip(),
         "zlib": zlib.ZLIB_RUNTIME_VERSION,  # the label files' compression (scipy's savemat)
-        "cpu": cpu(),
-        "packages": installed_versions(sorted(pins)),
     }
 
 
-def differences(recorded: dict, lock: Path) -> list[str]:
+def describe(lock: Path) -> dict:
+    """This process's environment: `system`, the CPU, and the installed version of every
+    locked package."""
+    pins = locked_versions(lock) if Path(lock).exists() else {}
+    return system() | {"cpu": cpu(), "packages": installed_versions(sorted(pins))}
+
+
+def differences(recorded: dict) -> list[str]:
     """What differs between a recorded environment and this one, as short phrases; the CPU
     is left out (see the module's doc)."""
-    now = describe(lock)
+    now = system()
     out = [
         f"{key} {now[key]} (recorded {recorded.get(key)})"
         for key in ("python", "platform", "zlib")
         if recorded.get(key) != now[key]
     ]
-    for name, version in sorted(recorded.get("packages", {}).items()):
-        have = (
-            now["packages"].get(name)
-            if name in now["packages"]
-            else installed_versions([name])[name]
-        )
-        if version is not None and not _same_version(have, version):
-            out.append(f"{name} {have or 'not installed'} (recorded {version})")
+    packages = recorded.get("packages", {})
+    installed = installed_versions(sorted(packages))
+    for name, version in sorted(packages.items()):
+        if version is not None and not _same_version(installed[name], version):
+            out.append(f"{name} {installed[name] or 'not installed'} (recorded {version})")
     return out
 
 

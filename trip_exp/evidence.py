@@ -237,26 +237,25 @@ def _judge_difference(claim, paper, point, resampled) -> Verdict:
 
 def _seed_support(v: Verdict, claim: dict, per_seed: dict) -> None:
     """How many seeds show the claim on their own (A's seed i against B's seed i), and
-    P(A > B) over every pair (A's seed i, B's seed j)."""
+    P(A > B) over every pair (A's seed i, B's seed j), ties counting half."""
     a, b = _as_list(claim["a"]), _as_list(claim["b"])
     n = min(len(per_seed[x]) for x in a + b)
 
-    def shows(i: int, j: int) -> float:
+    def margin(i: int, j: int) -> float:
+        """The claim's difference (`wins`: metrics won beyond those needed, plus one half so
+        that meeting the count is positive) for A's seed i against B's seed j."""
         values = {x: per_seed[x][i] for x in a} | {y: per_seed[y][j] for y in b}
         if claim["kind"] == "wins":
             wins = sum(values[a[0]][m] > values[b[0]][m] for m in METRICS)
-            return 1.0 if wins >= int(claim["count"]) else 0.0
-        d = float(difference(claim, values, claim["metric"]))
-        return 1.0 if d > 0 else 0.5 if d == 0 else 0.0
+            return wins - int(claim["count"]) + 0.5
+        return float(difference(claim, values, claim["metric"]))
 
+    margins = np.array([[margin(i, j) for j in range(n)] for i in range(n)])
     v.seeds = n
-    v.holds = int(sum(shows(i, i) == 1.0 for i in range(n)))
-    v.p_better = float(np.mean([shows(i, j) for i in range(n) for j in range(n)]))
+    v.holds = int((np.diag(margins) > 0).sum())
+    v.p_better = float(np.mean((margins > 0) + 0.5 * (margins == 0)))
     if claim["kind"] != "wins":
-        v.per_seed = [
-            float(difference(claim, {x: per_seed[x][i] for x in a + b}, claim["metric"]))
-            for i in range(n)
-        ]
+        v.per_seed = [float(d) for d in np.diag(margins)]
 
 
 def _judge_wins(claim, paper, point, resampled) -> Verdict:

@@ -185,23 +185,31 @@ def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
     return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples, values=values)
 
 
+def seed_counts(rows: list[Row]) -> str:
+    """The seeds per approach among the rows that ran: "3", or "1-3" when they differ."""
+    counts = sorted({len(r.seeds) for r in rows if r.run is not None})
+    return str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+
+
+def not_learned(rows: list[Row]) -> list[str]:
+    return [" ".join(r.label) for r in rows if r.learned is False]
+
+
 def seeds_note(rows: list[Row]) -> str:
     """What the intervals cover, by the number of seeds the rows ran with; and which rows
     did not learn."""
-    counts = sorted({len(r.seeds) for r in rows if r.run is not None})
-    if counts == [1]:
+    n = seed_counts(rows)
+    if n == "1":
         text = (
             " One seed per approach: seed variance is not measured, so the intervals cover the "
             "choice of test frames only; a rerun with another seed can move a row by more."
         )
     else:
-        n = "-".join(str(c) for c in (counts[:1] + counts[-1:] if len(counts) > 1 else counts))
         text = (
             f" {n} seeds per approach: ours is the seed mean ± the seeds' sd, and the interval a "
             "two-level bootstrap (seeds and test frames), the uncertainty of that mean."
         )
-    idle = [" ".join(r.label) for r in rows if r.learned is False]
-    if idle:
+    if idle := not_learned(rows):
         text += (
             f" **Not clearly above the trivial predictor (F1 under {LEARNED_RATIO:g}x its F1): "
             f"{', '.join(idle)}: these nets did not learn, and no claim is judged on them.**"
@@ -317,8 +325,7 @@ def log_report_run(client, exp, verdicts, tmp: Path, rows: list[Row]) -> None:
     tags = {"level": "report", "mlflow.note.content": note, "mlflow.source.name": "report"}
     run = client.create_run(exp.experiment_id, tags=tags, run_name="report")
     rid = run.info.run_id
-    seeds = {r.key: len(r.seeds) for r in rows if r.run is not None}
-    client.log_param(rid, "seeds", "-".join(sorted({str(n) for n in seeds.values()})))
+    client.log_param(rid, "seeds", seed_counts(rows))
     for r in rows:  # the runs pooled into each row, its seeds'
         if r.seeds:
             client.set_tag(rid, f"runs.{r.key}", ",".join(x.info.run_id for x in r.seeds))
@@ -390,8 +397,8 @@ def write_report(
         (tmp / "curves").mkdir()
         verdicts = add_evidence(client, rows, tmp / "download", resamples)
         header += seeds_note(rows)
-        for line in seeds_note(rows).split("**")[1:2]:
-            print(f"warning: {line}")
+        if idle := not_learned(rows):
+            print(f"warning: not clearly above the trivial predictor: {', '.join(idle)}")
         (tmp / "claims.md").write_text(claims_md(verdicts))
         environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
