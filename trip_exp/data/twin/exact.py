@@ -79,20 +79,28 @@ def resize_cubic(img: np.ndarray, height: int, width: int) -> np.ndarray:
     return _resize_axis(_resize_axis(img.astype(np.float64), height, 0), width, 1)
 
 
+def _convolve_axis(a: np.ndarray, weights, axis: int) -> np.ndarray:
+    """`a` filtered along `axis` by `weights` (odd length), reflect-101 border as OpenCV's;
+    the products summed in a fixed order, in `a`'s dtype (exact for integers)."""
+    r = len(weights) // 2
+    padded = np.pad(a, [(r, r) if k == axis else (0, 0) for k in range(a.ndim)], "reflect")
+    n = a.shape[axis]
+    out = np.zeros_like(a)
+    for k, weight in enumerate(weights):
+        out = out + weight * np.take(padded, np.arange(k, k + n), axis=axis)
+    return out
+
+
 def gaussian_blur(img: np.ndarray, sigma: float) -> np.ndarray:
-    """Separable Gaussian blur of a 2-D array in float64 (reflect-101 border, as OpenCV's)."""
+    """Separable Gaussian blur of a 2-D array in float64."""
     radius = max(1, round(4 * sigma))
-    x = np.arange(-radius, radius + 1, dtype=np.float64)
-    kernel = np.array([math.exp(-(v * v) / (2 * sigma * sigma)) for v in x])
+    kernel = np.array(
+        [math.exp(-(v * v) / (2 * sigma * sigma)) for v in range(-radius, radius + 1)]
+    )
     kernel = kernel / math.fsum(kernel)
     out = img.astype(np.float64)
     for axis in (0, 1):
-        padded = np.pad(out, [(radius, radius) if a == axis else (0, 0) for a in (0, 1)], "reflect")
-        n = out.shape[axis]
-        acc = np.zeros_like(out)
-        for k, weight in enumerate(kernel):
-            acc = acc + weight * np.take(padded, np.arange(k, k + n), axis=axis)
-        out = acc
+        out = _convolve_axis(out, kernel, axis)
     return out
 
 
@@ -110,12 +118,6 @@ def encode_8bit(linear: np.ndarray) -> np.ndarray:
     level = np.round(np.clip(linear, 0, 1) * _GAMMA_LEVELS).astype(np.int64)
     g = _GAMMA_LUT[level]
     for axis in (0, 1):
-        p = np.pad(g, [(1, 1) if a == axis else (0, 0) for a in range(g.ndim)], "reflect")
-        n = g.shape[axis]
-        g = (
-            np.take(p, np.arange(0, n), axis=axis)
-            + 4 * np.take(p, np.arange(1, n + 1), axis=axis)
-            + np.take(p, np.arange(2, n + 2), axis=axis)
-        )
+        g = _convolve_axis(g, (1, 4, 1), axis)
     blurred = (g + 18) // 36
     return ((blurred * 255 + _GAMMA_LEVELS // 2) // _GAMMA_LEVELS).astype(np.uint8)
