@@ -2,9 +2,12 @@
 # `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
 # runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
 # (results/runs/*.json), which is what the report reads. Ctrl-C (or SIGTERM to dvc) stops the
-# running stage's jobs; their runs end KILLED and the stage writes no receipt. Finished runs with the same config
-# hash are reused (resume), so a rerun stage only trains what is new. Each stage depends on
-# the code that can change its output, and no more (tests/test_pipeline.py checks the lists).
+# running stage's jobs; their runs end KILLED and the stage writes no receipt. Finished runs
+# with the same resume key are reused, so a rerun stage only trains what is new. Each stage
+# depends on the code that can change its output and no more: for the pretrain and
+# experiment stages that is `trip_exp/result_code.py`'s definition (shared folders plus each
+# approach's own module, config and sweep), which the resume keys use too; the plumbing
+# (tracking/, app/, tools/) is not a dependency. tests/test_pipeline.py checks the lists.
 vars:
   - data: data/twin
     hha: data/hha
@@ -35,18 +38,18 @@ stages:
           cache: false
   pretrain:
     cmd: >-
-      python -m trip_exp.pretrain -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
+      python -m trip_exp.training.pretrain -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - requirements.lock
-      - trip_exp/pretrain.py
-      - trip_exp/schema.py
-      - trip_exp/callbacks.py
+      - trip_exp/config
       - trip_exp/data
       - trip_exp/models
-      - trip_exp/train.py
+      - trip_exp/training
       - conf/pretrain.yaml
+      - conf/modality
       - conf/model/fcn32s_vgg16.yaml
+      - conf/optimiser/adam.yaml
     params:
       - profile
       - conf/profile/${profile}.yaml:  # what the pretraining reads, not the fine-tuning settings
@@ -57,43 +60,45 @@ stages:
       - data/pretrained:
           cache: false
   table1:
-    # One stage per fusion; its modalities run as one multirun, side by side on the launcher.
+    # One stage per fusion that trains (its grid: sweeps/grid_<fusion>.yaml; `grid` says how
+    # much of it runs); its modalities and seeds run as one multirun, side by side.
     foreach: ${table1}
     do:
       cmd: >-
-        python -m trip_exp +sweep=grid_${key} modality=${item.modality}
-        profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+        python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
+        profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
         model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
-      deps: &experiment_deps
+      deps:
         - ${data}
         - ${hha}
-        - data/pretrained
-        - requirements.lock
-        - trip_exp/__main__.py
-        - trip_exp/config.py
-        - trip_exp/schema.py
-        - trip_exp/callbacks.py
-        - trip_exp/experiment.py
-        - trip_exp/train.py
-        - trip_exp/stacked.py
-        - trip_exp/fold_runs.py
-        - trip_exp/metrics.py
-        - trip_exp/tracking.py
-        - trip_exp/store.py
-        - trip_exp/provenance.py
-        - trip_exp/sqlite_reader.py
-        - trip_exp/liveness.py
+        - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
+        - data/pretrained/hha.pt
+        - data/pretrained/d.pt
+        - requirements.lock  # the same code on other library versions is another program
+        - trip_exp/config
         - trip_exp/data/__init__.py
         - trip_exp/data/layout.py
         - trip_exp/data/folds.py
         - trip_exp/data/dataset.py
         - trip_exp/models
-        - conf
-        - sweeps
+        - trip_exp/training
+        - trip_exp/scoring
+        - trip_exp/pipeline
+        - trip_exp/approaches/__init__.py
+        - trip_exp/approaches/${key}.py
+        - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
+        - conf/modality
+        - conf/model
+        - conf/data
+        - conf/folds
+        - conf/optimiser
+        - conf/profile
+        - conf/fusion/${key}.yaml
+        - sweeps/grid_${key}.yaml
       params:
         - profile
-        - seed
+        - seeds
         - grid
         - weights
         - table1.${key}
@@ -103,40 +108,44 @@ stages:
   late_overlay:
     # Combines the single-modality nets of the `none` stage (colour and each modality).
     cmd: >-
-      python -m trip_exp +sweep=grid_late_overlay modality=${late_overlay.modality}
-      profile=${profile} seed=${seed} grid=${grid} data.root=${data} data.hha_root=${hha}
+      python -m trip_exp +sweep=grid_late_overlay modality=${late_overlay.modality} seed=${seeds}
+      profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
       model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
       tracking.experiment=dvc-${profile} receipt=results/runs/late_overlay.json ${launch}
     deps:
       - ${data}
       - ${hha}
-      - data/pretrained
-      - requirements.lock
-      - trip_exp/__main__.py
-      - trip_exp/config.py
-      - trip_exp/schema.py
-      - trip_exp/callbacks.py
-      - trip_exp/experiment.py
-      - trip_exp/train.py
-      - trip_exp/stacked.py
-      - trip_exp/fold_runs.py
-      - trip_exp/metrics.py
-      - trip_exp/tracking.py
-      - trip_exp/store.py
-      - trip_exp/provenance.py
-      - trip_exp/sqlite_reader.py
-      - trip_exp/liveness.py
+      - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
+      - data/pretrained/hha.pt
+      - data/pretrained/d.pt
+      - requirements.lock  # the same code on other library versions is another program
+      - trip_exp/config
       - trip_exp/data/__init__.py
       - trip_exp/data/layout.py
       - trip_exp/data/folds.py
       - trip_exp/data/dataset.py
       - trip_exp/models
-      - conf
-      - sweeps
+      - trip_exp/training
+      - trip_exp/scoring
+      - trip_exp/pipeline
+      - trip_exp/approaches/__init__.py
+      - trip_exp/approaches/late_overlay.py
+      - trip_exp/approaches/none.py  # the nets it combines
+      - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
+      - conf/modality
+      - conf/model
+      - conf/data
+      - conf/folds
+      - conf/optimiser
+      - conf/profile
+      - conf/fusion/late_overlay.yaml
+      - conf/fusion/none.yaml
+      - sweeps/grid_late_overlay.yaml
+      - sweeps/grid_none.yaml
       - results/runs/none.json
     params:
       - profile
-      - seed
+      - seeds
       - grid
       - weights
       - late_overlay
@@ -145,14 +154,44 @@ stages:
           cache: false
   table2:
     cmd: >-
-      python -m trip_exp +sweep=${table2.sweep}
-      profile=${profile} seed=${seed} data.root=${data} data.hha_root=${hha}
+      python -m trip_exp +sweep=${table2.sweep} seed=${seeds}
+      profile=${profile} data.root=${data} data.hha_root=${hha}
       model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
       tracking.experiment=dvc-${profile} receipt=results/runs/table2.json ${launch}
-    deps: *experiment_deps
+    deps:
+      - ${data}
+      - ${hha}
+      - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
+      - data/pretrained/hha.pt
+      - data/pretrained/d.pt
+      - requirements.lock  # the same code on other library versions is another program
+      - trip_exp/config
+      - trip_exp/data/__init__.py
+      - trip_exp/data/layout.py
+      - trip_exp/data/folds.py
+      - trip_exp/data/dataset.py
+      - trip_exp/models
+      - trip_exp/training
+      - trip_exp/scoring
+      - trip_exp/pipeline
+      - trip_exp/approaches/__init__.py
+      - trip_exp/approaches/none.py
+      - trip_exp/approaches/tripnet.py
+      - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
+      - conf/modality
+      - conf/model
+      - conf/data
+      - conf/folds
+      - conf/optimiser
+      - conf/profile
+      - conf/fusion/none.yaml
+      - conf/approach/none_hha.yaml
+      - conf/approach/none_rgb.yaml
+      - conf/approach/tripnet.yaml
+      - sweeps/table2.yaml
     params:
       - profile
-      - seed
+      - seeds
       - weights
       - table2
     outs:
@@ -162,14 +201,10 @@ stages:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
     deps:
       - requirements.lock
-      - trip_exp/report.py
-      - trip_exp/environment.py
-      - trip_exp/tables.py
-      - trip_exp/evidence.py
-      - trip_exp/metrics.py
-      - trip_exp/plots.py
-      - trip_exp/paper_tables.csv
-      - trip_exp/claims.yaml
+      - trip_exp/report  # tables, evidence, figures, the paper's values and claims
+      - trip_exp/scoring  # the metrics and the curve figures
+      - trip_exp/approaches  # the rows' labels
+      - trip_exp/tracking/environment.py  # environment.json
       - results/runs/none.json
       - results/runs/early.json
       - results/runs/mid.json

@@ -1,7 +1,10 @@
 # Parameters DVC tracks (dvc.yaml). `dvc repro` passes them to the commands as overrides;
 # conf/ and the code are dependencies, since `dvc repro` does not recompose Hydra configs.
 profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (laptop), paper (GPU)
-seed: 0               # initialisation and frame order of the nets, and the validation split
+# Each approach is trained once per seed (initialisation of new layers, frame order, dropout,
+# validation split) on the same twin, folds and pretrained nets; the report pools the seeds.
+# A Hydra sweep list: "0" for a quick look, any number for more.
+seeds: 0,1,2
 data_seed: 0          # the synthetic twin (data stage)
 floor_limit_m: 1.9    # HHA_2: the floor at most this far below the camera (docs/facts.md §6)
 jobs: 2               # worker processes of the data and hha stages (not part of any result)

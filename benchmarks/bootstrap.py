@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from trip_exp import evidence
-from trip_exp.metrics import METRICS, Scores, average, frame_stats, operating_points
+from trip_exp.report import evidence
+from trip_exp.scoring.metrics import METRICS, Scores, average, frame_stats, operating_points
 
 FOLDS = {"ground": 30, "2nd": 32, "4th": 40, "7th": 16}
 SIZE = (270, 480)
@@ -83,7 +83,7 @@ def main() -> None:
     print(
         f"{TABLE1} + {TABLE2} approaches, {args.resamples} resamples, {sum(FOLDS.values())} frames"
     )
-    print(f"  sufficient statistics (trip_exp.evidence): {fast:.2f} s")
+    print(f"  sufficient statistics (trip_exp.report.evidence): {fast:.2f} s")
     print(f"  direct re-scoring of the maps ({args.direct} resamples, scaled): {direct:.0f} s")
     print(f"  speed-up: {direct / fast:.0f}x; the {args.direct} resamples agree exactly")
 

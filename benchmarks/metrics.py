@@ -1,4 +1,4 @@
-"""Scoring speed: `python -m trip_exp.evaluate` against sklearn's precision_recall_curve.
+"""Scoring speed: `python -m trip_exp.scoring.evaluate` against sklearn's precision_recall_curve.
 
 Both score the same 30 frames of 540 x 960 on disk (the twin's ground floor, with made-up
 predictions): first as two whole processes (start-up, loading and scoring; ours computes
@@ -20,7 +20,7 @@ import numpy as np
 
 from trip_exp.data.layout import discover, read_labels
 from trip_exp.data.twin import TwinSpec, generate
-from trip_exp.metrics import Scores
+from trip_exp.scoring.metrics import Scores
 
 HERE = Path(__file__).resolve().parent
 
@@ -67,11 +67,11 @@ def main() -> None:
         subprocess.run([sys.executable, *cmd], check=True, stdout=subprocess.DEVNULL)
 
     ours = best_of(
-        args.repeat, lambda: run("-m", "trip_exp.evaluate", str(preds), str(root), "--json")
+        args.repeat, lambda: run("-m", "trip_exp.scoring.evaluate", str(preds), str(root), "--json")
     )
     theirs = best_of(args.repeat, lambda: run(str(HERE / "sklearn_pr.py"), str(preds), str(root)))
     print(f"whole process, 30 frames 540x960 (best of {args.repeat}):")
-    print(f"  trip_exp.evaluate (all curves + objects) {ours:7.2f} s")
+    print(f"  trip_exp.scoring.evaluate (all curves + objects) {ours:7.2f} s")
     print(
         f"  sklearn precision_recall_curve           {theirs:7.2f} s"
         f"   ratio {theirs / ours:5.1f}x (target 5x)"

@@ -1,7 +1,7 @@
 """Load on the tracking store: the run tree of the paper's full Table I grid (68 grid points of
 the 11 approaches, each an approach run and 4 fold runs: 340 runs, with the params, tags,
 metrics and loss histories a real job logs, no training), created by N parallel clients
-through `trip_exp.tracking.Tracker`, against
+through `trip_exp.tracking.runs.Tracker`, against
 
 - `sqlite`: the default local store (one file, `sqlite:///…/mlflow.db`);
 - `postgres`: the shared server of scripts/mlflow_server.sh (PostgreSQL, served artifacts,
@@ -84,7 +84,7 @@ def client(uri, experiment, mine, barrier, results) -> None:
     logging.getLogger("mlflow").setLevel(logging.CRITICAL)  # each failure once, in the table
     failures, tracker = [], None
     try:
-        from trip_exp.tracking import Tracker
+        from trip_exp.tracking.runs import Tracker
 
         tracker = Tracker(uri, experiment)
         logging.getLogger("mlflow.store.db.utils").setLevel(logging.CRITICAL)
@@ -109,7 +109,7 @@ def one_line(err: BaseException) -> str:
 
 
 def load(uri: str, experiment: str, clients: int) -> tuple[float, list[str]]:
-    from trip_exp.store import ensure_experiment
+    from trip_exp.tracking.store import ensure_experiment
 
     ensure_experiment(uri, experiment)  # as a sweep does, before fanning out
     ctx = mp.get_context("spawn")
@@ -140,7 +140,7 @@ def load(uri: str, experiment: str, clients: int) -> tuple[float, list[str]]:
 
 def check(uri: str, experiment: str) -> dict[str, int]:
     """What the store holds afterwards, against the grid: lost, duplicated, unfinished."""
-    from trip_exp.store import client_for
+    from trip_exp.tracking.store import client_for
 
     c = client_for(uri)
     exp = c.get_experiment_by_name(experiment)

@@ -10,7 +10,7 @@ gives the fast path's own count.
     python benchmarks/train.py                 # cpu profile (about 6 minutes on 2 cores)
     python benchmarks/train.py --paper         # and the paper profile (about 10 minutes more)
 
-Every figure runs `trip_exp.train.train` / `trip_exp.stacked.train_stacked` themselves on
+Every figure runs `training.loop.train` / `training.stacked.train_stacked` themselves on
 frames of the profile's input size, in a fresh process each (so peak memory is its own).
 "2 jobs x 1 thread" is how `dvc repro` runs on 2 cores: two processes side by side, their
 throughputs added. The modes take turns for `--repeats` rounds and each shows its best round;
@@ -87,7 +87,7 @@ def flops_per_step(profile: str, mode: str = "plain") -> float:
     """FLOPs of one training step of one net (forward and backward), counted by torch."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    from trip_exp.models import build_model
+    from trip_exp.approaches import build_model
 
     cfg = config(profile, mode, 1, "cpu")
     net = build_model(cfg)
@@ -98,9 +98,9 @@ def flops_per_step(profile: str, mode: str = "plain") -> float:
 
 
 def worker(profile: str, mode: str, threads: int, device: str) -> dict:
-    from trip_exp.models import build_model
-    from trip_exp.stacked import train_stacked
-    from trip_exp.train import train
+    from trip_exp.approaches import build_model
+    from trip_exp.training.loop import train
+    from trip_exp.training.stacked import train_stacked
 
     torch.set_num_threads(threads)
     iterations, k = PROFILES[profile]

@@ -34,7 +34,7 @@ train:
 hydra:
   callbacks:
     sweep:
-      _target_: trip_exp.callbacks.SweepCallback
+      _target_: trip_exp.app.callbacks.SweepCallback
   job:
     name: trip_exp
   run:

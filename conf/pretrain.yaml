@@ -1,10 +1,10 @@
-# python -m trip_exp.pretrain: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
+# python -m trip_exp.training.pretrain: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
 # CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
 defaults:
   - schema_pretrain
   - modality: rgb
   - model: fcn32s_vgg16
-  - optimiser: adam    # unused: pretraining has its own Adam settings (profile.pretrain)
+  - optimiser: adam    # at profile.pretrain.lr, without per-layer multipliers
   - tracking: local
   - profile: cpu
   - _self_
@@ -25,7 +25,7 @@ train:
 hydra:
   callbacks:
     store:  # parallel jobs must not create a fresh sqlite store at once
-      _target_: trip_exp.callbacks.StoreCallback
+      _target_: trip_exp.app.callbacks.StoreCallback
   job:
     name: pretrain
   run:

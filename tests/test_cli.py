@@ -12,7 +12,8 @@ import pytest
 from helpers import run_app
 from hydra import compose, initialize_config_dir
 
-from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, check_approach, options
+from trip_exp.approaches import check_approach
+from trip_exp.config import CONF_DIR, PROJECT_ROOT, ConfigError, options
 
 
 def test_help_lists_the_groups():
@@ -39,7 +40,8 @@ def test_help_lists_the_groups():
 
 
 def valid(fusion: str, modality: str) -> bool:
-    from trip_exp.config import ConfigError, check_approach
+    from trip_exp.approaches import check_approach
+    from trip_exp.config import ConfigError
 
     try:
         check_approach(fusion, modality)
@@ -53,7 +55,7 @@ VALID = [(f, m) for f in options("fusion") for m in options("modality") if valid
 
 def test_the_valid_approaches_are_table_one_rows():
     """The approach rule (`config.check_approach`) admits exactly the paper's 11 rows."""
-    from trip_exp.tables import paper_rows
+    from trip_exp.report.tables import paper_rows
 
     table1 = {(r.fusion, r.modality) for r in paper_rows() if r.table == "I"}
     assert set(VALID) == table1 and len(table1) == 11
@@ -231,13 +233,13 @@ def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
     the one Hydra composes for `fusion=none modality=<m>`, or every overlay retrains them."""
     from hydra import compose, initialize_config_dir
 
-    from trip_exp.experiment import single_modality
-    from trip_exp.provenance import config_hash
+    from trip_exp.pipeline.experiment import source_config
+    from trip_exp.tracking.provenance import config_hash
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         overlay = compose("config", ["fusion=late_overlay", "modality=hha", "profile=smoke"])
         single = compose("config", ["fusion=none", f"modality={modality}", "profile=smoke"])
-    assert config_hash(single_modality(overlay, modality)) == config_hash(single)
+    assert config_hash(source_config(overlay, "none", modality)) == config_hash(single)
 
 
 @pytest.mark.slow  # 16 s; the fast tests dry-run every sweep (test_experiment.py)
@@ -329,7 +331,7 @@ def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_pa
 
     from mlflow import MlflowClient
 
-    from trip_exp.plan import pretraining_rate
+    from trip_exp.app.plan import pretraining_rate
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

@@ -7,9 +7,9 @@ import json
 
 from packaging.requirements import Requirement
 
-from trip_exp import environment
-from trip_exp.check_results import environment_note
 from trip_exp.config import PROJECT_ROOT
+from trip_exp.tools.check_results import environment_note
+from trip_exp.tracking import environment
 
 LOCK = PROJECT_ROOT / environment.LOCK_FILE
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trip_exp import evidence
-from trip_exp.metrics import METRICS, Scores, average, frame_stats, operating_points
+from trip_exp.report import evidence
+from trip_exp.scoring.metrics import METRICS, Scores, average, frame_stats, operating_points
 
 
 def frames_of(rng, n, size=(12, 16)):
@@ -188,7 +188,7 @@ def test_a_claim_whose_seeds_disagree_is_not_supported():
 
 
 def test_one_seed_still_reports_and_says_seed_variance_is_not_measured(data):
-    from trip_exp.report import claims_md
+    from trip_exp.report.build import claims_md
 
     truth, probs = data
     stats = {"I": {"good": [folds_of(truth, probs[0.6])], "weak": [folds_of(truth, probs[0.3])]}}
@@ -214,7 +214,7 @@ def test_approx_and_wins_claims(data):
 
 
 def test_claims_file_names_known_approaches():
-    from trip_exp.tables import paper_rows
+    from trip_exp.report.tables import paper_rows
 
     keys = {r.key for r in paper_rows()}
     claims = evidence.load_claims()

@@ -225,8 +225,8 @@ def test_tracking_server_receives_a_run(tmp_path, cache):
 
 def test_sqlite_fast_path_finds_what_mlflow_finds(tmp_path):
     """The repeat check reads the sqlite store directly; it must agree with MLflow's search."""
-    from trip_exp.sqlite_reader import experiment_exists, finished_approach
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
+    from trip_exp.tracking.sqlite_reader import experiment_exists, finished_approach
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     tracker = Tracker(uri, "exp")
@@ -329,8 +329,8 @@ def test_credentials_in_a_tracking_uri_are_never_logged(tmp_path):
     from hydra import compose, initialize_config_dir
 
     from trip_exp.config import CONF_DIR
-    from trip_exp.provenance import flat_params, redact
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.provenance import flat_params, redact
+    from trip_exp.tracking.runs import Tracker
 
     secret = "tracking.uri=http://alice:s3cr3t-token@mlflow.example.org:5000"
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
@@ -410,7 +410,7 @@ def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, 
     """Artifacts cannot be written: the runs end FAILED. When the store cannot take the end
     either, the one line lists the runs left RUNNING, and the experiment's next run ends
     them KILLED (their process is gone)."""
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     proc = subprocess.run(
@@ -517,7 +517,7 @@ def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
 def test_sweep_progress_counts_the_jobs_done(tmp_path):
     import json
 
-    from trip_exp.callbacks import STATUS_FILE
+    from trip_exp.app.callbacks import STATUS_FILE
     from trip_exp.progress import SweepProgress
 
     for i, status in enumerate(["FINISHED", "SKIPPED", "FINISHED"]):
@@ -532,7 +532,7 @@ def test_a_sweep_whose_jobs_all_reported_but_that_waits_says_why(tmp_path, capsy
     the launcher waits on; after three progress lines the sweep says why and what to do."""
     import json
 
-    from trip_exp.callbacks import STATUS_FILE
+    from trip_exp.app.callbacks import STATUS_FILE
     from trip_exp.progress import STALL_HINT, SweepProgress
 
     for i, status in enumerate(["FINISHED", "KILLED"]):
@@ -587,7 +587,7 @@ def test_a_job_piped_to_a_file_shows_progress_every_30_s(tmp_path, cache):
 def test_system_metrics_are_sampled_when_asked(tmp_path):
     """`tracking.system_metrics` (on for profile=paper): MLflow's monitor logs CPU and memory
     use of the approach run every 10 s."""
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
 
     tracker = Tracker(f"sqlite:///{tmp_path}/mlflow.db", "exp")
     with tracker.run("r", {}, system_metrics=True) as run_id:

@@ -12,12 +12,13 @@ from helpers import composed
 from test_stacked import config as train_config
 from test_stacked import frames
 
+from trip_exp.approaches import build_model, input_channels
 from trip_exp.config import options
-from trip_exp.models import FCN32s, build_model, input_channels, place, set_fast_path
+from trip_exp.models import FCN32s, place, set_fast_path
 from trip_exp.models.margins import PAD, adjust, axis_plan
 from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
-from trip_exp.pretrain import spec
-from trip_exp.train import train
+from trip_exp.training.loop import train
+from trip_exp.training.pretrain import spec
 
 APPROACHES = [
     (f, m)
@@ -248,7 +249,7 @@ def test_amp_on_a_cpu_without_native_bf16_warns(monkeypatch, avx512_bf16, amx, w
     than fp32; oneDNN's own check says yes there, so the CPU's flags decide."""
     import warnings
 
-    import trip_exp.train as training
+    import trip_exp.training.loop as training
 
     monkeypatch.setattr(training.platform, "machine", lambda: "x86_64")
     monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: True)

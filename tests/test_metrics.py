@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import H, W, make_dataset
 
-from trip_exp.metrics import (
+from trip_exp.scoring.metrics import (
     THRESHOLDS,
     Scores,
     average,
@@ -123,7 +123,7 @@ def test_operating_points_and_fold_average():
     assert pts["at_0.5"]["threshold"] == 0.5
 
 
-# --- python -m trip_exp.evaluate ----------------------------------------------------------
+# --- python -m trip_exp.scoring.evaluate ----------------------------------------------------------
 
 
 def write_predictions(root, pred_dir, value_of=lambda labels: labels * 0.8 + 0.1):
@@ -138,7 +138,7 @@ def write_predictions(root, pred_dir, value_of=lambda labels: labels * 0.8 + 0.1
 
 def evaluate(*args):
     return subprocess.run(
-        [sys.executable, "-m", "trip_exp.evaluate", *map(str, args)],
+        [sys.executable, "-m", "trip_exp.scoring.evaluate", *map(str, args)],
         capture_output=True,
         text=True,
     )
@@ -170,7 +170,11 @@ def test_evaluate_json_on_perfect_predictions(tmp_path):
 
 def test_evaluate_does_not_import_torch():
     proc = subprocess.run(
-        [sys.executable, "-c", "import sys, trip_exp.evaluate; print('torch' in sys.modules)"],
+        [
+            sys.executable,
+            "-c",
+            "import sys, trip_exp.scoring.evaluate; print('torch' in sys.modules)",
+        ],
         capture_output=True,
         text=True,
     )
@@ -225,7 +229,7 @@ def test_evaluate_bad_predictions_name_the_file(tmp_path, damage, message):
 
 
 def test_per_frame_statistics_rebuild_any_resample_exactly():
-    from trip_exp.metrics import frame_stats, scores_of
+    from trip_exp.scoring.metrics import frame_stats, scores_of
 
     rng = np.random.default_rng(4)
     frames = []

@@ -10,21 +10,15 @@ import pytest
 import torch
 from helpers import composed
 
+from trip_exp.approaches import build_model, input_channels
+from trip_exp.approaches.__main__ import main as summary_main
+from trip_exp.approaches.early import EarlyFusion
+from trip_exp.approaches.late_overlay import LateOverlay, overlay
+from trip_exp.approaches.late_prop import LateProportional, mixdcnn
+from trip_exp.approaches.mid import MidFusion
+from trip_exp.approaches.tripnet import TripNet
 from trip_exp.config import ConfigError, options
-from trip_exp.models import (
-    EarlyFusion,
-    FCN32s,
-    LateOverlay,
-    LateProportional,
-    MidFusion,
-    TripNet,
-    WeightsError,
-    build_model,
-    input_channels,
-    mixdcnn,
-    overlay,
-)
-from trip_exp.models.__main__ import main as summary_main
+from trip_exp.models import FCN32s, WeightsError
 from trip_exp.models.weights import initialise, load_checkpoint, read_caffemodel
 from trip_exp.models.weights import main as weights_main
 
@@ -337,7 +331,7 @@ def test_summary_rejects_tripnet_with_fusion(capsys):
 
 
 def test_check_approach_rejects_tripnet_with_hha():
-    from trip_exp.config import check_approach
+    from trip_exp.approaches import check_approach
 
     with pytest.raises(ConfigError, match="tripnet"):
         check_approach("none", "hha", "tripnet")

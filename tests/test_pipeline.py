@@ -15,24 +15,22 @@ import yaml
 from trip_exp.config import PROJECT_ROOT
 
 DVC = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())
-# Imported, but cannot change what the stage writes: provenance and MLflow plumbing, figures
-# logged to MLflow runs (not to the stage's outputs), progress bars, signal handling, the
-# package marker.
-NOT_RESULTS = {
+# Imported, but cannot change what the stage writes: the plumbing (`result_code`'s docstring).
+PLUMBING = (
     "trip_exp/__init__.py",
-    "trip_exp/progress.py",
-    "trip_exp/stopping.py",
-    "trip_exp/locking.py",
-    "trip_exp/config.py",
-    "trip_exp/tracking.py",
-    "trip_exp/store.py",
-    "trip_exp/provenance.py",
-    "trip_exp/sqlite_reader.py",
-    "trip_exp/liveness.py",
+    "trip_exp/__main__.py",
     "trip_exp/errors.py",
-    "trip_exp/plots.py",
-    "trip_exp/environment.py",
-}
+    "trip_exp/progress.py",
+    "trip_exp/locking.py",
+    "trip_exp/result_code.py",
+    "trip_exp/tracking/",
+    "trip_exp/app/",
+    "trip_exp/tools/",
+)
+
+
+def plumbing(module: str) -> bool:
+    return module.startswith(PLUMBING)
 
 
 def stage_deps(name: str) -> list[str]:
@@ -63,22 +61,27 @@ def modules_used(code: str) -> set[str]:
 
 EXPERIMENT = """
 from hydra import compose, initialize_config_dir
-import trip_exp.__main__, trip_exp.callbacks
+import trip_exp.__main__, trip_exp.app.callbacks
 from trip_exp.config import CONF_DIR
-from trip_exp.experiment import run
+from trip_exp.pipeline.experiment import run
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-    for over in (["fusion=late_prop", "modality=hha"], ["fusion=late_overlay", "modality=d"],
-                 ["model=tripnet"]):
+    for over in {runs}:
         # one fold each (ground_floor): the same code runs as for four
         cfg = compose("config", ["profile=smoke", "folds=ground_floor", *over, "model.init=weights",
                                  "data.root={root}", "data.hha_root={hha}"])
         run(cfg, progress=False)
 """
+# A stage, and the approaches one of its jobs runs (late overlay runs `none` first).
+PROBES = {
+    "table1@late_prop": [["fusion=late_prop", "modality=hha"]],
+    "late_overlay": [["fusion=late_overlay", "modality=d"]],
+    "table2": [["model=tripnet"]],
+}
 
 
 @pytest.fixture(scope="module")
-def used_by_experiments(tmp_path_factory):
-    """What an experiment stage's jobs import: on data made as the data and hha stages do."""
+def twin(tmp_path_factory):
+    """Data made as the data and hha stages make it."""
     tmp = tmp_path_factory.mktemp("stage")
     root, hha = tmp / "twin", tmp / "hha"
     for args in (
@@ -92,16 +95,19 @@ def used_by_experiments(tmp_path_factory):
             text=True,
         )
         assert proc.returncode == 0, proc.stderr
-    return modules_used(EXPERIMENT.format(root=root, hha=hha))
+    return root, hha
 
 
-@pytest.mark.parametrize("stage", ["table1", "late_overlay", "table2"])
-def test_experiment_stages_depend_on_every_module_they_run(stage, used_by_experiments):
-    used = used_by_experiments
-    deps = stage_deps(stage)
-    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
+@pytest.mark.parametrize("stage", sorted(PROBES))
+def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
+    """What an experiment stage's job imports is its deps or plumbing: an approach's job
+    imports no other approach's module."""
+    root, hha = twin
+    used = modules_used(EXPERIMENT.format(runs=PROBES[stage], root=root, hha=hha))
+    deps = code_deps(stage)
+    missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
     assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
-    assert not any(covered(m, deps) for m in ("trip_exp/report.py", "trip_exp/pretrain.py"))
+    assert not any(m.startswith(("trip_exp/report/", "trip_exp/training/pretrain")) for m in deps)
 
 
 def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
@@ -109,25 +115,30 @@ def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
         f"""
 from hydra import compose, initialize_config_dir
 from trip_exp.config import CONF_DIR
-import trip_exp.callbacks
-from trip_exp.pretrain import pretrain
+import trip_exp.app.callbacks
+from trip_exp.training.pretrain import pretrain
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
     cfg = compose("pretrain", ["profile=smoke", "modality=hha"])
 pretrain(cfg, "hha", "{tmp_path}/hha.pt", progress=False)
 """
     )
     deps = stage_deps("pretrain")
-    missing = sorted(m for m in used - NOT_RESULTS if not covered(m, deps))
+    missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
     assert not missing, f"dvc.yaml stage pretrain runs {missing} but does not depend on them"
 
 
 def test_report_stage_depends_on_the_report_code():
     used = modules_used(
-        "import trip_exp.report, trip_exp.plots, trip_exp.tracking, trip_exp.evidence"
+        "import trip_exp.report.build, trip_exp.report.figures, trip_exp.tracking.runs, "
+        "trip_exp.report.evidence"
     )
     deps = stage_deps("report")
     # The report reads runs, not composed configs: the config schema cannot change it.
-    missing = sorted(m for m in used - NOT_RESULTS - {"trip_exp/schema.py"} if not covered(m, deps))
+    missing = sorted(
+        m
+        for m in used
+        if not plumbing(m) and not m.startswith("trip_exp/config/") and not covered(m, deps)
+    )
     assert not missing, f"dvc.yaml stage report runs {missing} but does not depend on them"
 
 
@@ -140,7 +151,7 @@ def test_every_dependency_exists():
 
 
 def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
-    from trip_exp.provenance import git_state
+    from trip_exp.tracking.provenance import git_state
 
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
     subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
@@ -164,7 +175,7 @@ def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
 def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
     """A two-stage pipeline like ours: committed data (cache: false) and a committed result.
     Up to date in a fresh clone; stale once the training code changes or the data is gone."""
-    from trip_exp.check_results import stale_stages
+    from trip_exp.tools.check_results import stale_stages
 
     repo = tmp_path / "repo"
     repo.mkdir()
@@ -208,7 +219,10 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
     stale = stale_stages(clone)
     assert list(stale) == ["train"] and "train.py modified" in stale["train"]
     proc = subprocess.run(
-        [sys.executable, "-m", "trip_exp.check_results"], cwd=clone, capture_output=True, text=True
+        [sys.executable, "-m", "trip_exp.tools.check_results"],
+        cwd=clone,
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 1 and "stale results: stages train" in proc.stderr
     sh("git", "checkout", "train.py", cwd=clone)
@@ -218,7 +232,7 @@ def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
 
 def test_committed_results_match_the_committed_code():
     """The invariant CI enforces: every stage is up to date at HEAD."""
-    from trip_exp.check_results import stale_stages
+    from trip_exp.tools.check_results import stale_stages
 
     stale = stale_stages(PROJECT_ROOT)
     assert not stale, (
@@ -229,39 +243,72 @@ def test_committed_results_match_the_committed_code():
 
 
 def test_the_readme_shows_the_committed_results():
-    """The README's results section is `python -m trip_exp.readme`'s rendering of results/."""
-    from trip_exp.readme import END, START, section
+    """The README's results section is `python -m trip_exp.tools.readme`'s rendering of results/."""
+    from trip_exp.tools.readme import END, START, section
 
     readme = (PROJECT_ROOT / "README.md").read_text()
     quoted = START + readme.split(START)[1].split(END)[0] + END
-    assert quoted == section(PROJECT_ROOT / "results"), "run `python -m trip_exp.readme`"
+    assert quoted == section(PROJECT_ROOT / "results"), "run `python -m trip_exp.tools.readme`"
 
 
-def test_the_resume_key_covers_the_code_the_experiment_stages_depend_on():
-    """A change that makes `dvc repro` rerun a stage also makes its jobs rerun, not resume."""
-    from trip_exp.provenance import RESULT_CODE
+# The approaches each experiment stage runs (dvc.yaml's commands and params.yaml's maps).
+STAGE_APPROACHES = {
+    "table1@none": ["none"],
+    "table1@early": ["early"],
+    "table1@mid": ["mid"],
+    "table1@late_prop": ["late_prop"],
+    "late_overlay": ["late_overlay"],
+    "table2": ["none", "tripnet"],
+}
 
-    code = {d for d in stage_deps("table1") if d.startswith("trip_exp/")} - {
-        "trip_exp/__main__.py",  # the job's plumbing: status files, messages
-        "trip_exp/callbacks.py",  # the receipt (a stage output), not a run's numbers
-        "trip_exp/config.py",
-        "trip_exp/schema.py",  # types and choices; the values are in the config hash
-        "trip_exp/tracking.py",  # how runs are logged; the next four: where, and their tags
-        "trip_exp/store.py",
-        "trip_exp/provenance.py",
-        "trip_exp/sqlite_reader.py",
-        "trip_exp/liveness.py",
+
+def code_deps(stage: str) -> set[str]:
+    name, _, key = stage.partition("@")
+    return {d.replace("${key}", key) for d in stage_deps(name) if d.startswith("trip_exp/")}
+
+
+@pytest.mark.parametrize("stage", sorted(STAGE_APPROACHES))
+def test_experiment_stage_code_deps_are_the_result_code_definition(stage):
+    """dvc.yaml's code deps, the resume key's fingerprint and the pretrained-net key follow
+    one definition (`trip_exp/result_code.py`)."""
+    from trip_exp.result_code import stage_code
+
+    assert code_deps(stage) == set(stage_code(STAGE_APPROACHES[stage]))
+
+
+def test_every_trained_approach_of_table_one_has_its_stage():
+    from trip_exp.approaches import every
+
+    table1 = {a.name for a in every() if a.table == "I" and a.in_paper}
+    staged = {a for s, names in STAGE_APPROACHES.items() if s != "table2" for a in names}
+    assert table1 == staged
+    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    assert {f"table1@{k}" for k in params["table1"]} | {"late_overlay"} == {
+        s for s in STAGE_APPROACHES if s != "table2"
     }
-    assert set(RESULT_CODE) == code
 
 
 def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on():
     """A change that makes `dvc repro` pretrain again also makes an on-demand net
     (`model.init=twin`) be made again instead of read from the cache."""
-    from trip_exp.provenance import PRETRAIN_CODE
+    from trip_exp.result_code import PRETRAIN
 
-    code = {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")} - {
-        "trip_exp/schema.py",  # types and choices; the values are in the spec
-        "trip_exp/callbacks.py",  # the multirun's plumbing
-    }
-    assert set(PRETRAIN_CODE) == code
+    assert {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")} == set(PRETRAIN)
+
+
+def test_a_new_approach_leaves_the_other_approaches_keys_alone(tmp_path, monkeypatch):
+    """Adding an approach module changes no other approach's result code, so their resume
+    keys and dvc stages stay as they were."""
+    from trip_exp import approaches
+    from trip_exp.result_code import approach_code
+    from trip_exp.tracking.provenance import code_fingerprint
+
+    before = {n: code_fingerprint(approach_code(n)) for n in approaches.names()}
+    new = PROJECT_ROOT / "trip_exp" / "approaches" / "late_max_probe.py"
+    new.write_text((PROJECT_ROOT / "trip_exp/approaches/late_overlay.py").read_text())
+    try:
+        after = {n: code_fingerprint(approach_code(n)) for n in before}
+        assert "late_max_probe" in approaches.names()
+    finally:
+        new.unlink()
+    assert after == before

@@ -14,7 +14,10 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 
-from trip_exp import pretrain
+from trip_exp.approaches import build_model
+from trip_exp.approaches.early import EarlyFusion
+from trip_exp.approaches.late_prop import LateProportional
+from trip_exp.approaches.mid import MidFusion
 from trip_exp.config import CONF_DIR, PROJECT_ROOT, options
 from trip_exp.data import discover, iter_frames
 from trip_exp.data.dataset import (
@@ -25,8 +28,9 @@ from trip_exp.data.dataset import (
     network_input,
 )
 from trip_exp.data.twin import TwinSpec, generate
-from trip_exp.models import EarlyFusion, FCN32s, LateProportional, MidFusion, build_model
+from trip_exp.models import FCN32s
 from trip_exp.models.weights import streams
+from trip_exp.training import pretrain
 
 
 def composed(*overrides, config="config"):
@@ -101,7 +105,14 @@ def test_rooms_are_not_the_table_i_floors():
 def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private_mlflow_store):
     out = tmp_path / "hha.pt"
     proc = subprocess.run(
-        [sys.executable, "-m", "trip_exp.pretrain", "modality=hha", "profile=smoke", f"out={out}"]
+        [
+            sys.executable,
+            "-m",
+            "trip_exp.training.pretrain",
+            "modality=hha",
+            "profile=smoke",
+            f"out={out}",
+        ]
         + [f"hydra.run.dir={tmp_path}/run"],
         capture_output=True,
         text=True,
@@ -113,8 +124,8 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     assert 0 <= record["val_miou"] <= 1 and record["spec"]["normalise"] == "unit"
     state = torch.load(out, weights_only=True)
     assert state["score_fr.weight"].shape[0] == len(pretrain.CLASSES)
-    from trip_exp.provenance import file_digest
-    from trip_exp.store import client_for
+    from trip_exp.tracking.provenance import file_digest
+    from trip_exp.tracking.store import client_for
 
     client = client_for(private_mlflow_store)
     exp = client.get_experiment_by_name("trip_exp-pretrain-smoke")
@@ -130,7 +141,7 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     )
     procs = [
         subprocess.Popen(
-            [sys.executable, "-m", "trip_exp.pretrain", "profile=smoke", value]
+            [sys.executable, "-m", "trip_exp.training.pretrain", "profile=smoke", value]
             + [f"hydra.run.dir={tmp_path}/bad{i}", f"out={tmp_path}/bad{i}.pt"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -177,7 +188,7 @@ def test_twin_init_makes_once_then_reuses(pretrained):
 
 def test_other_pretraining_code_is_another_cached_net(monkeypatch):
     """A net made by older code (train.py, models/, data/, pretrain.py) is not reused."""
-    from trip_exp import provenance
+    from trip_exp.tracking import provenance
 
     cfg = composed("profile=smoke")
     before = pretrain.cache_path(cfg, "hha")
@@ -256,7 +267,7 @@ def test_msra_is_one_override_away(pretrained):
 
 
 def test_fine_tuning_from_pretrained_nets_is_deterministic(pretrained):
-    from trip_exp.experiment import load, run_fold
+    from trip_exp.pipeline.fold import load, run_fold
 
     cfg = composed("profile=smoke", "fusion=early", "modality=hha")
     _, folds, samples = load(cfg)

@@ -8,7 +8,7 @@ import os
 import torch
 from helpers import composed
 
-from trip_exp import provenance
+from trip_exp.tracking import provenance
 
 
 def test_the_data_digest_follows_the_bytes_not_the_file_times(tmp_path):

@@ -14,10 +14,10 @@ import pytest
 import yaml
 
 from trip_exp.config import PROJECT_ROOT
-from trip_exp.metrics import THRESHOLDS
-from trip_exp.plots import curves_csv
-from trip_exp.report import main as report_main
-from trip_exp.tracking import Tracker
+from trip_exp.report.build import main as report_main
+from trip_exp.scoring.metrics import THRESHOLDS
+from trip_exp.scoring.plots import curves_csv
+from trip_exp.tracking.runs import Tracker
 
 
 def fake_curves(scale: float) -> dict[str, np.ndarray]:

@@ -260,7 +260,7 @@ def kill_node(job: str) -> None:
 
 
 def test_a_job_whose_node_died_is_killed_then_requeued(tmp_path, slurm, cache, monkeypatch):
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
 
     uri, log = f"sqlite:///{tmp_path}/mlflow.db", tmp_path / "sweep.log"
     proc = sweep(tmp_path, uri, "fusion=none", "modality=d", *LONG, env=cache)

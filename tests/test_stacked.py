@@ -1,4 +1,4 @@
-"""K nets trained in one computation (`trip_exp.stacked`) are K nets trained one by one: same
+"""K nets trained in one computation (`training.stacked`) are K nets trained one by one: same
 losses with dropout off, each net its own frames, order, rate and best snapshot."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
+from trip_exp.approaches import build_model
 from trip_exp.data.dataset import Sample
-from trip_exp.models import build_model
-from trip_exp.stacked import train_stacked
-from trip_exp.train import train
+from trip_exp.training.loop import train
+from trip_exp.training.stacked import train_stacked
 
 
 def frames(seed: int, n: int, channels: list[int], size=(24, 40)) -> list[Sample]:
@@ -128,8 +128,8 @@ def test_an_approach_trains_its_folds_stacked_each_in_its_own_run(tmp_path, cach
     from hydra import compose, initialize_config_dir
     from mlflow import MlflowClient
 
-    from trip_exp import experiment
     from trip_exp.config import CONF_DIR
+    from trip_exp.pipeline import experiment
 
     monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
     uri = f"sqlite:///{tmp_path}/mlflow.db"

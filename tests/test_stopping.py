@@ -170,7 +170,7 @@ def test_runs_whose_process_is_gone_are_ended_killed_by_the_next_tracker(tmp_pat
     """Same host, dead pid (SIGKILL, the OOM killer): KILLED with a reason; a live one stays."""
     import platform
 
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     gone = subprocess.Popen(["true"])
@@ -210,7 +210,7 @@ def test_runs_of_a_dead_slurm_job_elsewhere_are_ended_killed(tmp_path, monkeypat
     """Another node's runs: KILLED when Slurm says their job died with its node (NODE_FAIL),
     was requeued since the run started, or is gone; left RUNNING while the job runs, and
     whenever no Slurm can be asked."""
-    from trip_exp.tracking import Tracker
+    from trip_exp.tracking.runs import Tracker
 
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
@@ -264,11 +264,11 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
     of its four finished folds."""
     from hydra import compose, initialize_config_dir
 
-    from trip_exp import experiment
+    from trip_exp.app.stopping import Killed
     from trip_exp.config import CONF_DIR
-    from trip_exp.fold_runs import point_metrics
-    from trip_exp.metrics import average, operating_points, scores_of
-    from trip_exp.stopping import Killed
+    from trip_exp.pipeline import experiment
+    from trip_exp.pipeline.fold_runs import point_metrics
+    from trip_exp.scoring.metrics import average, operating_points, scores_of
 
     monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
     uri = f"sqlite:///{tmp_path}/mlflow.db"

@@ -10,10 +10,12 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+from trip_exp.approaches.early import EarlyFusion
+from trip_exp.approaches.mid import MidFusion
 from trip_exp.config import CONF_DIR
 from trip_exp.data.dataset import Sample
-from trip_exp.models import EarlyFusion, FCN32s, MidFusion
-from trip_exp.train import TrainingError, make_optimiser, param_groups, train, validate
+from trip_exp.models import FCN32s
+from trip_exp.training.loop import TrainingError, make_optimiser, param_groups, train, validate
 
 WIDTH = 1 / 32
 
@@ -113,7 +115,7 @@ def test_nan_loss_stops_with_the_iteration():
 
 
 def test_smoke_fold_is_deterministic(tmp_path, monkeypatch):
-    from trip_exp.experiment import load, run_fold
+    from trip_exp.pipeline.fold import load, run_fold
 
     monkeypatch.setenv("TRIP_EXP_DATA", str(tmp_path / "cache"))
     cfg = config("fusion=none", "modality=rgb")

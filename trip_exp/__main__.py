@@ -18,17 +18,18 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from .callbacks import STATUS_FILE, SWEEP_JOBS
+from .app.callbacks import STATUS_FILE, SWEEP_JOBS
+from .app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
+from .approaches import check_choices, check_config
 from .config import check_command_line, check_launcher, check_overrides, run_app
 from .data import check_data_set
 from .errors import USER_EXIT, UserError
-from .metrics import METRICS
-from .stopping import Killed, exit_killed, follow_parent, stop_on_signals
+from .scoring.metrics import METRICS
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
-    from .provenance import redact
-    from .store import experiment_name
+    from .tracking.provenance import redact
+    from .tracking.store import experiment_name
 
     if outcome.status == "SKIPPED":
         return
@@ -66,14 +67,14 @@ def main(cfg: DictConfig) -> None:
 
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
-    from .config import check_approach, check_values
-    from .store import bound_tracking, check_store, tracking_failure, tracking_uri
-    from .tracking import already_finished
+    from .config import check_values
+    from .tracking.runs import already_finished
+    from .tracking.store import bound_tracking, check_store, tracking_failure, tracking_uri
 
     overrides = status["overrides"]
     multirun = hc.mode == RunMode.MULTIRUN
     try:
-        check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+        check_config(cfg)
         check_values(cfg)
         check_data_set(cfg.data)  # before MLflow or torch: bad data creates nothing
         check_store(tracking_uri(cfg))
@@ -113,7 +114,7 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": run_id}))
         return
 
-    from .experiment import run
+    from .pipeline.experiment import run
 
     code = 0
     try:
@@ -155,11 +156,11 @@ def dry_run(job: list[str]) -> bool:
 
 if __name__ == "__main__":
     try:
-        check_overrides(sys.argv[1:])
+        check_choices(check_overrides(sys.argv[1:]))
         check_launcher(sys.argv[1:])
-        jobs = check_command_line(sys.argv[1:])
+        jobs = check_command_line(sys.argv[1:], check=check_config)
         if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
-            from .plan import show
+            from .app.plan import show
 
             show(jobs)
             sys.exit(0)

@@ -6,7 +6,7 @@ defaults:
 name: fcn32s_vgg16
 dropout: 0.5
 # How the streams start: weights (the files below), twin (the twin-pretrained nets of the
-# profile, made on first use: python -m trip_exp.pretrain) or msra (noise, which the paper
+# profile, made on first use: python -m trip_exp.training.pretrain) or msra (noise, which the paper
 # never did). The profile chooses: cpu and smoke twin, paper weights.
 init: weights
 # Depth streams start from the HHA net (hha: the authors' code, conv1_1 averaged over its

@@ -23,7 +23,6 @@ import torch
 from torch import nn
 
 from ..errors import UserError
-from .fusion import EarlyFusion
 from .vgg_fcn import CONV_LAYERS, FCN32s
 
 log = logging.getLogger(__name__)
@@ -173,7 +172,7 @@ def streams(model: nn.Module) -> list[tuple[str, FCN32s]]:
     return [(name, m) for name, m in model.named_modules() if isinstance(m, FCN32s)]
 
 
-def _first_layer(model: EarlyFusion, colour: dict, hha: dict | None, mode: str):
+def _first_layer(model: nn.Module, colour: dict, hha: dict | None, mode: str):
     """conv1_1 of early fusion: 3 colour channels then the depth (1) or HHA (3) channels.
 
     paper: "initialised from both the colour and HHA pre-trained networks": colour filters
@@ -237,7 +236,7 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
                     raise WeightsError(f"{key} ({files[stream.source]}) has no layer {name}")
                 new[name] = source[name]
         first = new["conv1_1.weight"]
-        if isinstance(stream, EarlyFusion):
+        if getattr(stream, "second_channels", 0):  # early fusion: colour + second stacked
             if early_init not in EARLY_INIT:
                 raise WeightsError(f"fusion.init must be one of {EARLY_INIT}, not {early_init!r}")
             second = loaded.get(getattr(stream, "second_source", "hha"))

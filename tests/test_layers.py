@@ -1,0 +1,106 @@
+"""The package's layering, as docs/architecture.md states it: a module imports only modules of
+its own layer or of lower ones (function-level imports included), so data flows one way and
+there is no import cycle. The few named exceptions say why."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from trip_exp.config import PROJECT_ROOT
+
+PACKAGE = PROJECT_ROOT / "trip_exp"
+# Lowest first. The result code (`result_code.py`) is layers 1-7; the rest is plumbing.
+LAYERS = (
+    ("errors", "progress", "locking", "result_code"),  # leaves: import nothing of ours
+    ("config",),
+    ("data",),
+    ("models",),
+    ("training",),
+    ("approaches",),
+    ("scoring",),
+    ("tracking",),
+    ("pipeline",),
+    ("app",),
+    ("report",),
+    ("tools", "__main__"),
+)
+# (importer, imported): upward imports that are part of the design.
+ALLOWED = {
+    # Pretraining is a tracked command of its own: it logs its runs and obeys signals.
+    ("training.pretrain", "tracking"),
+    ("training.pretrain", "app"),
+    # The result-code definition names the approaches' modules.
+    ("result_code", "approaches"),
+}
+
+
+def layer_of(module: str) -> int:
+    top = module.split(".")[0]
+    for i, names in enumerate(LAYERS):
+        if top in names:
+            return i
+    raise AssertionError(f"trip_exp.{module} is in no layer of tests/test_layers.py")
+
+
+def imports(path: Path) -> set[str]:
+    """The trip_exp modules a file imports, relative ones resolved, as `a.b` below trip_exp."""
+    module = ".".join(path.relative_to(PACKAGE).with_suffix("").parts)
+    package = module.rsplit(".", 1)[0] if path.name != "__init__.py" else module
+    package = (
+        ""
+        if package in ("__init__",) or "." not in module and path.name != "__init__.py"
+        else package
+    )
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".") if package else []
+                base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
+                target = ".".join([*base, node.module] if node.module else base)
+            elif node.module and node.module.startswith("trip_exp"):
+                target = node.module.removeprefix("trip_exp").lstrip(".")
+            else:
+                continue
+            names = [f"{target}.{a.name}".lstrip(".") for a in node.names]
+            found |= {target} if target else set(names)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("trip_exp."):
+                    found.add(a.name.removeprefix("trip_exp."))
+    return {f for f in found if f}
+
+
+def violations(files) -> list[str]:
+    bad = []
+    for path in files:
+        mine = ".".join(path.relative_to(PACKAGE).with_suffix("").parts).removesuffix(".__init__")
+        for target in imports(path):
+            if layer_of(target) > layer_of(mine) and not any(
+                (mine.startswith(a), target.startswith(b)) == (True, True) for a, b in ALLOWED
+            ):
+                bad.append(f"trip_exp.{mine} imports trip_exp.{target}")
+    return sorted(bad)
+
+
+def test_every_module_imports_only_its_layer_or_lower():
+    assert violations(sorted(PACKAGE.rglob("*.py"))) == []
+
+
+def test_an_upward_import_is_caught(tmp_path, monkeypatch):
+    bad = PACKAGE / "data" / "_layer_probe.py"
+    bad.write_text("from trip_exp.report.build import main\n")
+    try:
+        assert violations([bad]) == ["trip_exp.data._layer_probe imports trip_exp.report.build"]
+    finally:
+        bad.unlink()
+
+
+@pytest.mark.parametrize(
+    "top", sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and not p.name.startswith("__"))
+)
+def test_every_subpackage_has_a_layer(top):
+    layer_of(top)

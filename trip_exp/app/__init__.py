@@ -1,0 +1,1 @@
+"""The command line's plumbing: Hydra callbacks, dry-run plans, signals."""

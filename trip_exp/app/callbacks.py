@@ -1,0 +1,84 @@
+"""Hydra callbacks of a multirun: create the MLflow store and experiment once, before any job
+starts (parallel jobs creating a fresh sqlite store corrupt it), make Ctrl-C and SIGTERM stop
+every job (`stopping`), and list the jobs that did not finish at the end."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+from trip_exp.progress import SweepProgress
+
+from .stopping import follow_parent, mark_sweep_process, stop_on_signals
+
+STATUS_FILE = "trip_exp_status.json"
+SWEEP_JOBS = "TRIP_EXP_SWEEP_JOBS"  # how many jobs the sweep has (set by `python -m trip_exp`)
+# The sweep's progress line, kept off the callback: launchers pickle callbacks to workers.
+_PROGRESS: list[SweepProgress] = []
+
+
+class SweepCallback(Callback):
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from trip_exp.tracking.sqlite_reader import experiment_exists
+        from trip_exp.tracking.store import ensure_experiment, experiment_name, tracking_uri
+
+        uri, name = tracking_uri(config), experiment_name(config)
+        mark_sweep_process(uri, name)
+        stop_on_signals()
+        follow_parent()
+        if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
+            ensure_experiment(uri, name)
+        jobs = int(os.environ.get(SWEEP_JOBS, "0"))
+        _PROGRESS.append(SweepProgress(Path(config.hydra.sweep.dir), jobs, STATUS_FILE))
+        _PROGRESS[-1].start()
+
+    def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        while _PROGRESS:
+            _PROGRESS.pop().stop()
+        sweep_dir = Path(config.hydra.sweep.dir)
+        statuses = [json.loads(p.read_text()) for p in sorted(sweep_dir.glob(f"*/{STATUS_FILE}"))]
+        bad = [s for s in statuses if s.get("status") not in ("FINISHED", "SKIPPED")]
+        counts = {}
+        for s in statuses:
+            counts[s.get("status")] = counts.get(s.get("status"), 0) + 1
+        if statuses:
+            print("sweep: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+        else:
+            print("sweep: dry run, nothing ran" if config.get("dry_run") else "sweep: no job ran")
+        for s in bad:
+            print(f"  {s['status']}: {' '.join(s['overrides'])}: {s.get('error', '')}")
+        if config.get("receipt"):
+            if bad or not statuses:
+                raise SystemExit(f"sweep incomplete: no receipt written to {config.receipt}")
+            write_receipt(Path(config.receipt), statuses)
+
+
+def write_receipt(path: Path, statuses: list[dict]) -> None:
+    """The sweep's jobs and their MLflow runs: what a DVC stage records as its output."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    jobs = sorted(
+        ({"overrides": s["overrides"], "run_id": s["run_id"]} for s in statuses),
+        key=lambda j: j["overrides"],
+    )
+    runs = sorted(j["run_id"] for j in jobs)
+    tmp.write_text(json.dumps({"runs": runs, "jobs": jobs}, indent=1, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+class StoreCallback(Callback):
+    """`python -m trip_exp.training.pretrain -m ...`: the store and the pretraining experiment
+    first."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from trip_exp.tracking.store import ensure_experiment, tracking_uri
+        from trip_exp.training.pretrain import experiment_name
+
+        mark_sweep_process(tracking_uri(config), experiment_name(config))
+        stop_on_signals()
+        follow_parent()
+        ensure_experiment(tracking_uri(config), experiment_name(config))

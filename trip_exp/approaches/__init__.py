@@ -1,0 +1,139 @@
+"""The approaches of Tables I and II, one module each: its registry entry (`APPROACH`: table
+label, note, the modalities it takes, whether the paper reports it) and its network. A fusion
+of Table I is its `fusion` option's module (`none`, `early`, ...); a net of its own, like
+TripNet, is its `model` option's. The model factory, the run names and notes, the approach
+checks, the dry run and the report's rows all read the entries, so adding an approach is its
+module and its config; the experiment stages and resume keys of the others depend on their own
+module only (`trip_exp/code.py`), so they stay up to date."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import import_module
+from pathlib import Path
+
+from trip_exp.config import ConfigError
+
+HERE = Path(__file__).parent
+MODALITY_LABELS = {"rgb": "RGB", "d": "Depth", "hha": "HHA"}
+PAIR_LABELS = {"d": "RGB-D", "hha": "RGB-HHA"}
+
+
+@dataclass(frozen=True)
+class Approach:
+    name: str  # the module's name: a fusion option, or a model option with its own net
+    label: str  # the table's first column ("Late Overl.")
+    text: str  # what it is, for the run's note; "{stream}" is the second stream's name
+    build: Callable  # cfg -> the network, not yet initialised
+    modalities: tuple[str, ...] = ("d", "hha")  # the second stream it takes (or the only one)
+    table: str = "I"  # the table its rows belong to
+    in_paper: bool = True  # the paper reports it (trip_exp/report/paper_tables.csv)
+    # Combines the saved test predictions of other approaches' runs instead of training:
+    # role -> (fusion, modality) of the runs it reads, given the config's modality ...
+    sources: Callable[[str], dict[str, tuple[str, str]]] | None = None
+    # ... and (cfg, {role: probabilities}, test samples) -> its probabilities.
+    combine: Callable | None = None
+    fixed: dict[str, str] = field(default_factory=dict)  # groups it chooses (tripnet: fusion)
+    streams: int = 2  # 1: one net on one modality; 2: colour and the modality
+
+    def row_label(self, modality: str) -> tuple[str, str]:
+        """The table row's two columns: ("Late Overl.", "RGB-HHA"), ("None", "Depth")."""
+        names = MODALITY_LABELS if self.streams == 1 else PAIR_LABELS
+        return self.label, names[modality]
+
+    @property
+    def trains(self) -> bool:
+        return self.combine is None
+
+
+def names() -> list[str]:
+    """Every registered approach, without importing any."""
+    return sorted(p.stem for p in HERE.glob("*.py") if not p.stem.startswith("__"))
+
+
+def key(model: str, fusion: str) -> str:
+    """The approach a (model, fusion) choice is: a model with a module here is its own
+    approach (TripNet); otherwise the fusion's."""
+    return model if model in names() else fusion
+
+
+def get(name: str) -> Approach:
+    if name not in names():
+        raise ConfigError(f"no approach {name!r}; registered: {', '.join(names())}")
+    return import_module(f"{__name__}.{name}").APPROACH
+
+
+def of(cfg) -> Approach:
+    return get(key(cfg.model.name, cfg.fusion.name))
+
+
+def every() -> list[Approach]:
+    return [get(n) for n in names()]
+
+
+def check_approach(fusion: str, modality: str, model: str = "fcn32s_vgg16") -> None:
+    approach = get(key(model, fusion))
+    for group, value in approach.fixed.items():
+        chosen = {"fusion": fusion, "modality": modality}[group]
+        if chosen != value:
+            raise ConfigError(
+                f"model={model} takes {group}={value}, not {group}={chosen} "
+                f"(conf/model/{model}.yaml chooses it)"
+            )
+    if modality not in approach.modalities:
+        raise ConfigError(
+            f"fusion={fusion} modality={modality} does not exist: {approach.label} takes "
+            f"modality={'|'.join(approach.modalities)}"
+            + ("; a fusion's first stream is colour" if modality == "rgb" else "")
+        )
+
+
+def check_config(cfg) -> None:
+    check_approach(cfg.fusion.name, cfg.modality.name, cfg.model.name)
+
+
+def check_choices(chosen: dict[str, list[str]]) -> None:
+    """The approach rule over every combination of the options chosen on the command line
+    (`config.check_overrides`), a group left out taking the model's fixed choice."""
+    for model in chosen.get("model", ["fcn32s_vgg16"]):
+        fixed = get(model).fixed if model in names() else {}
+        for fusion in chosen.get("fusion", [fixed.get("fusion")]):
+            for modality in chosen.get("modality", [fixed.get("modality")]):
+                if fusion is not None and modality is not None:
+                    check_approach(fusion, modality, model)
+
+
+def approach_name(cfg) -> str:
+    """`tripnet` or `<fusion>-<modality>`: the approach run's name, a table row's key."""
+    name = of(cfg).name
+    return name if of(cfg).fixed else f"{name}-{cfg.modality.name}"
+
+
+def input_channels(cfg) -> list[int]:
+    """Channels of each input stream: [modality] alone, or [3 (colour), modality]."""
+    channels = int(cfg.modality.channels)
+    return [channels] if cfg.fusion.name == "none" else [3, channels]
+
+
+def build_model(cfg):
+    """The approach's network, its streams started as `model.init` says
+    (`training.start.start_weights`). Seed torch first: new layers draw from its generator."""
+    from trip_exp.models import initialise, set_fast_path, streams
+    from trip_exp.training.start import start_weights
+
+    net = of(cfg).build(cfg)
+    if not streams(net):  # no FCN stream (TripNet): nothing to start from a checkpoint
+        return net
+    # Depth streams start from the HHA net (the authors' code) or from a depth net.
+    if cfg.modality.name == "d":
+        depth_from = cfg.model.get("depth_from", "hha")
+        if depth_from not in ("hha", "d"):
+            raise ValueError(f"model.depth_from must be hha or d, not {depth_from!r}")
+        for _, stream in streams(net):
+            if stream.conv1_1.in_channels == 1:
+                stream.source = depth_from
+        net.second_source = depth_from
+    set_fast_path(net, bool(cfg.train.fast_path))
+    initialise(net, start_weights(cfg), cfg.fusion.get("init"))
+    return net

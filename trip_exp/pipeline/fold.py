@@ -1,0 +1,137 @@
+"""One fold of an approach: the frames read once and split, a net trained on the training
+floors with its lowest-validation-loss snapshot kept, its test-floor predictions scored."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from trip_exp.approaches import build_model, check_config
+from trip_exp.data import data_root, discover, iter_frames, make_folds
+from trip_exp.data.dataset import Sample, make_samples, stream_modalities
+from trip_exp.data.folds import Fold
+from trip_exp.data.layout import drop_frames
+from trip_exp.scoring.metrics import Scores, frame_stats, object_pixels, operating_points, scores_of
+from trip_exp.training.loop import TrainResult, predict, train
+from trip_exp.training.stacked import train_stacked
+
+from .fold_runs import FoldResult
+
+
+def seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)  # the only generator training draws from (init, dropout)
+
+
+def load(cfg: DictConfig):
+    """Check the approach, read every frame once, split the folds, make the samples."""
+    check_config(cfg)
+    root = data_root(cfg.data)
+    sequences = discover(root, cfg.data.get("hha_root"))
+    modalities = stream_modalities(cfg.fusion.name, cfg.modality.name)
+    hha_dirs = [cfg.data.hha_folder] if "hha" in modalities else []
+    frames = list(
+        iter_frames(
+            sequences,
+            cfg.data.depth_unit_m,
+            hha_dirs,
+            on_bad_frame=cfg.data.on_bad_frame,
+            depth8_unit_m=cfg.data.depth8_unit_m,
+        )
+    )
+    sequences = drop_frames(sequences, {(f.files.sequence, f.files.index) for f in frames})
+    folds = make_folds(sequences, cfg.folds.test, cfg.folds.val_fraction, int(cfg.seed))
+    size = (int(cfg.data.input.height), int(cfg.data.input.width))
+    samples = make_samples(frames, modalities, size, cfg.data.hha_folder, cfg.data.normalise)
+    for s in samples.values():  # scored in every run: keep indices, not masks
+        s.objects = object_pixels(s.objects)
+    return root, folds, samples
+
+
+def score(samples: list[Sample], predictions: list[np.ndarray]) -> Scores:
+    return scores_of(per_frame(samples, predictions))
+
+
+def per_frame(samples: list[Sample], predictions: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """Each test frame's sufficient statistics (for the report's bootstrap intervals)."""
+    frames = [
+        Scores().add(prob, s.labels, s.objects)
+        for s, prob in zip(samples, predictions, strict=True)
+    ]
+    return frame_stats(frames)
+
+
+def trivial(samples: list[Sample]) -> dict[str, float]:
+    """The everything-is-trip predictor on these frames: the floor every number is read
+    against (precision = the trip-pixel fraction, recall and object detection 1)."""
+    ones = [np.ones(s.shape, np.float32) for s in samples]
+    return operating_points(score(samples, ones).curves())["at_0.5"]
+
+
+def run_fold(
+    cfg: DictConfig,
+    fold: Fold,
+    samples: dict,
+    progress: bool = True,
+    desc: str = "",
+    on_validate=None,
+) -> FoldResult:
+    seed = int(cfg.seed)
+    seed_everything(seed)
+    model = build_model(cfg)
+    train_set = [samples[k] for k in fold.train]
+    val_set = [samples[k] for k in fold.val]
+    result = train(
+        model,
+        train_set,
+        val_set,
+        cfg,
+        seed,
+        desc=desc or fold.name,
+        progress=progress,
+        on_validate=on_validate,
+    )
+    return tested(cfg, fold, model, result, samples)
+
+
+def run_folds_stacked(
+    cfg: DictConfig, folds: list[Fold], samples: dict, progress=True, desc="", on_validate=None
+) -> list[FoldResult]:
+    """`run_fold` for several folds at once (`train.stack`): each fold's net starts as
+    `run_fold`'s would, and all train in one stacked computation (`stacked.train_stacked`)."""
+    seed = int(cfg.seed)
+    models = []
+    for _ in folds:
+        seed_everything(seed)  # every fold's net starts from the same draw, as one by one
+        models.append(build_model(cfg))
+    results = train_stacked(
+        models,
+        [[samples[k] for k in f.train] for f in folds],
+        [[samples[k] for k in f.val] for f in folds],
+        [cfg] * len(folds),
+        [seed] * len(folds),
+        desc=desc,
+        progress=progress,
+        on_validate=on_validate,
+    )
+    return [tested(cfg, f, m, r, samples) for f, m, r in zip(folds, models, results, strict=True)]
+
+
+def tested(cfg, fold: Fold, model, result: TrainResult, samples: dict) -> FoldResult:
+    """The trained net of a fold on its test floor: predictions, curves and points."""
+    test_set = [samples[k] for k in fold.test]
+    return fold_result(fold, test_set, predict(model, test_set, cfg), result)
+
+
+def fold_result(fold: Fold, test_set, probs, training: TrainResult | None = None) -> FoldResult:
+    frames = per_frame(test_set, probs)
+    curves = scores_of(frames).curves()
+    return FoldResult(
+        fold=fold,
+        curves=curves,
+        points=operating_points(curves),
+        predictions={s.key: p for s, p in zip(test_set, probs, strict=True)},
+        training=training,
+        trivial=trivial(test_set),
+        frames=frames,
+    )

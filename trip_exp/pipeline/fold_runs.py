@@ -1,0 +1,158 @@
+"""What a fold run logs to MLflow (metrics at the max-F1 point and at 0.5, curves and their
+figures, test predictions, per-frame counts, its frames as dataset inputs) and what a rerun
+reads back from it (a finished fold, a single-modality net's predictions)."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from trip_exp.data.folds import Fold
+from trip_exp.scoring.metrics import METRICS, operating_points, scores_of
+from trip_exp.tracking.runs import temp_dir
+from trip_exp.training.loop import TrainResult
+
+
+@dataclass
+class FoldResult:
+    fold: Fold
+    curves: dict[str, np.ndarray]
+    points: dict[str, dict[str, float]]
+    predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
+    training: TrainResult | None = None
+    trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
+    frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
+
+
+def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
+    """The max-F1 point's values and the point at 0.5 as `<m>_at_0.5` (its threshold is a
+    tag: a setting, not a metric to chart)."""
+    values = {m: v for m, v in points["max_f1"].items() if m != "threshold"}
+    values |= {f"{m}_at_0.5": v for m, v in points["at_0.5"].items() if m != "threshold"}
+    return values
+
+
+def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
+    """`curves.csv` and the `curves` table of `curves`, and the two figures of every curve
+    set in `series`."""
+    from trip_exp.scoring import plots
+
+    tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
+    tracker.log_table(run_id, curves, "curves")
+    for name, make in (
+        ("pr_curve.png", plots.precision_recall),
+        ("iou_vs_obj_det.png", plots.iou_vs_detection),
+    ):
+        fig = make(series, title=title)
+        tracker.client.log_figure(run_id, fig, name)
+        plots.close(fig)
+
+
+def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
+    """A fold's metrics (its losses are logged live: `Tracker.live_losses`), curves and
+    predictions."""
+    values = point_metrics(result.points)
+    values |= {f"trivial_{m}": v for m, v in result.trivial.items() if m != "threshold"}
+    tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
+    if result.training is not None:
+        t = result.training
+        values |= {"val_loss": t.best_val_loss, "train_seconds": t.seconds}
+        tracker.client.set_tag(run_id, "best_iteration", str(t.best_iteration))
+    tracker.log_metrics(run_id, values)
+    name = result.fold.name
+    log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
+    with temp_dir() as tmp:
+        path = Path(tmp) / "predictions.npz"
+        arrays = {
+            f"{seq}/{samples[(seq, idx)].stem}": p.astype(np.float16)
+            for (seq, idx), p in result.predictions.items()
+        }
+        np.savez_compressed(path, **arrays)
+        tracker.log_file(run_id, path)
+        # Per-frame sufficient statistics, in test-frame order (`frames` names them).
+        stats = Path(tmp) / "frame_stats.npz"
+        names = np.array([f"{seq}/{samples[(seq, idx)].stem}" for seq, idx in result.fold.test])
+        np.savez_compressed(stats, frames=names, **result.frames)
+        tracker.log_file(run_id, stats)
+
+
+def fold_params(fold: Fold) -> dict[str, str | int]:
+    return {
+        "fold.name": fold.name,
+        "fold.test": ",".join(sorted({seq for seq, _ in fold.test})),
+        "fold.n_train": len(fold.train),
+        "fold.n_val": len(fold.val),
+        "fold.n_test": len(fold.test),
+    }
+
+
+def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) -> None:
+    """The fold's train, validation and test frames as MLflow dataset inputs."""
+    import hashlib
+
+    for role, keys in (("train", fold.train), ("val", fold.val), ("test", fold.test)):
+        frames = sorted(f"{seq}/{idx}" for seq, idx in keys)
+        part = hashlib.sha256((digest + "".join(frames)).encode()).hexdigest()
+        floors = sorted({seq for seq, _ in keys})
+        tracker.log_dataset(
+            run_id,
+            f"{cfg.data.name}-{fold.name}-{role}",
+            part,
+            root,
+            role,
+            {"frames": len(frames), "floors": floors, "data_digest": digest},
+        )
+
+
+def kept_fold(tracker, run, fold: Fold) -> FoldResult:
+    """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
+    back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
+    as computed, so the approach's numbers are those of an uninterrupted job."""
+    with temp_dir() as tmp:
+        path = tracker.download(run.info.run_id, "frame_stats.npz", Path(tmp))
+        with np.load(path) as saved:
+            frames = {k: saved[k] for k in saved.files if k != "frames"}
+    curves = scores_of(frames).curves()
+    m, tags = run.data.metrics, run.data.tags
+    training = None
+    if "val_loss" in m:
+        training = TrainResult(int(tags.get("best_iteration", 0)), m["val_loss"])
+    trivial = {k: m[f"trivial_{k}"] for k in METRICS}
+    return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
+
+
+def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
+    with temp_dir() as tmp:
+        path = tracker.download(run_id, "predictions.npz", Path(tmp))
+        with np.load(path) as saved:
+            out = []
+            for key in fold.test:
+                name = f"{key[0]}/{samples[key].stem}"
+                if name not in saved:
+                    raise RuntimeError(f"run {run_id} has no saved prediction for {name}")
+                out.append(saved[name].astype(np.float32))
+    return out
+
+
+def weight_tags(weights: dict) -> dict[str, str]:
+    """Which checkpoint each stream source started from, and its content digest."""
+    from trip_exp.tracking.provenance import file_digest
+
+    tags = {}
+    for source, path in weights.items():
+        if path and Path(path).is_file():  # a missing file is the model's error to name
+            tags[f"weights.{source}"] = str(path)
+            tags[f"weights_digest.{source}"] = file_digest(Path(path))
+    return tags
+
+
+@contextmanager
+def fold_run(tracker, approach: str, tags: dict, parent: str, cfg, fold: Fold, digest, root):
+    """A fold's run under its approach run, with the fold's params and frames logged."""
+    with tracker.run(f"{approach}/{fold.name}", tags, parent=parent) as run_id:
+        tracker.log_params(run_id, fold_params(fold))
+        log_fold_inputs(tracker, run_id, cfg, fold, digest, root)
+        yield run_id

@@ -1,0 +1,265 @@
+"""Tables I and II as text: the paper's rows, which run fills each row (the grid point with
+the lowest mean validation loss, the paper's selection), and the tables as Markdown, LaTeX
+and CSV, ours beside the paper's with the difference."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from trip_exp.scoring.metrics import METRICS
+
+PAPER_TABLES = Path(__file__).with_name("paper_tables.csv")
+HEADERS = ("Prec", "Rec", "F1", "Trip IoU", "Trip Obj Det")
+FUSION_NAMES = {
+    "none": "None",
+    "early": "Early",
+    "late_overlay": "Late Overl.",
+    "mid": "Mid",
+    "late_prop": "Late Prop.",
+    "tripnet": "TripNet",
+}
+MODALITY_NAMES = {
+    "none": {"d": "Depth", "hha": "HHA", "rgb": "RGB"},
+    "fused": {"d": "RGB-D", "hha": "RGB-HHA"},
+}
+
+
+@dataclass
+class Row:
+    table: str
+    fusion: str  # "tripnet" for TripNet's row
+    modality: str
+    paper: dict[str, float]
+    run: object | None = None  # the selected mlflow Run (the first seed's, with several)
+    candidates: int = 0
+    ci: dict[str, tuple[float, float]] | None = None  # 95 % bootstrap interval, percent
+    seeds: list = field(default_factory=list)  # runs of the selected point, one per seed
+    learned: bool | None = None  # F1 clearly above the trivial predictor's (evidence.learned)
+    seed_f1: list = field(default_factory=list)  # each seed's F1 on its own, percent
+
+    @property
+    def key(self) -> str:
+        return self.fusion if self.fusion == "tripnet" else f"{self.fusion}-{self.modality}"
+
+    @property
+    def label(self) -> tuple[str, str]:
+        if self.fusion == "tripnet":
+            return "TripNet", "RGB"
+        group = "none" if self.fusion == "none" else "fused"
+        return FUSION_NAMES[self.fusion], MODALITY_NAMES[group][self.modality]
+
+    def ours(self, metric: str) -> float | None:
+        """Percent; the mean over seeds when the selected point ran with several."""
+        values = [r.data.metrics.get(metric) for r in (self.seeds or [self.run]) if r is not None]
+        if not values or any(v is None for v in values):
+            return None
+        return 100 * float(np.mean(values))
+
+    def spread(self, metric: str) -> float | None:
+        """Standard deviation over seeds (percent), with two or more seeds."""
+        if len(self.seeds) < 2:
+            return None
+        return 100 * float(np.std([r.data.metrics[metric] for r in self.seeds], ddof=1))
+
+
+def paper_rows() -> list[Row]:
+    with open(PAPER_TABLES) as f:
+        return [
+            Row(r["table"], r["fusion"], r["modality"], {m: float(r[m]) for m in METRICS})
+            for r in csv.DictReader(f)
+        ]
+
+
+def matches(row: Row, tags: dict) -> bool:
+    folds = "by_floor" if row.table == "I" else "ground_floor"
+    if tags.get("folds") != folds:
+        return False
+    if row.fusion == "tripnet":
+        return tags.get("model") == "tripnet"
+    return (
+        tags.get("model") == "fcn32s_vgg16"
+        and tags.get("fusion") == row.fusion
+        and tags.get("modality") == row.modality
+    )
+
+
+# Parameters that do not make another grid point: the seed (seeds are pooled) and where or
+# how a run was done.
+NOT_A_POINT = (
+    "seed",
+    "tracking.",
+    "resume",
+    "dry_run",
+    "receipt",
+    "grid",
+    "train.threads",
+    "train.device",
+    "data.cache_dir",
+)
+
+
+def grid_point(run) -> tuple:
+    return tuple(
+        sorted((k, v) for k, v in run.data.params.items() if not k.startswith(NOT_A_POINT))
+    )
+
+
+def select(rows: list[Row], runs) -> None:
+    """Per row, the grid point with the lowest validation loss (averaged over its seeds'
+    runs; the newest run of each seed; newest first on ties)."""
+    for row in rows:
+        mine = [r for r in runs if matches(row, r.data.tags)]
+        row.candidates = len(mine)
+        points: dict[tuple, dict[str, object]] = {}
+        for r in sorted(mine, key=lambda r: -r.info.start_time):
+            points.setdefault(grid_point(r), {}).setdefault(r.data.tags.get("seed", "0"), r)
+
+        def loss(group):
+            v = [r.data.metrics.get("val_loss", math.inf) for r in group.values()]
+            v = [math.inf if math.isnan(x) else x for x in v]
+            return (float(np.mean(v)), -max(r.info.start_time for r in group.values()))
+
+        best = min(points.values(), key=loss) if points else None
+        row.seeds = [best[k] for k in sorted(best)] if best else []
+        row.run = row.seeds[0] if row.seeds else None
+
+
+# --- tables ----------------------------------------------------------------------------------
+
+
+def best_values(rows: list[Row]) -> dict[str, float]:
+    best = {}
+    for m in METRICS:
+        values = [r.ours(m) for r in rows if r.ours(m) is not None]
+        best[m] = max(values) if values else math.nan
+    return best
+
+
+def cell_md(row: Row, m: str, best: dict) -> str:
+    ours = row.ours(m)
+    if ours is None:
+        return f"missing / {row.paper[m]:.1f}"
+    text = f"{ours:.1f}"
+    if round(ours, 1) == round(best[m], 1):
+        text = f"**{text}**"
+    if row.spread(m) is not None:
+        text += f" ± {row.spread(m):.1f}"
+    if row.ci is not None:
+        text += f" [{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]"
+    return f"{text} / {row.paper[m]:.1f} ({ours - row.paper[m]:+.1f})"
+
+
+def trivial_values(rows: list[Row]) -> dict[str, float] | None:
+    """The everything-is-trip predictor on the table's test floors (percent), as the runs
+    logged it: the same folds for every row, so any selected run's values serve."""
+    for r in rows:
+        if r.run is not None and all(f"trivial_{m}" in r.run.data.metrics for m in METRICS):
+            return {m: 100 * r.run.data.metrics[f"trivial_{m}"] for m in METRICS}
+    return None
+
+
+TRIVIAL_LABEL = ("Trivial", "everything trip")
+
+
+def markdown(rows: list[Row], title: str, header: str) -> str:
+    best = best_values(rows)
+    lines = [f"### {title}", "", header, ""]
+    lines.append("| Fusion | Modality | " + " | ".join(HEADERS) + " | MLflow run |")
+    lines.append("|---|---|" + "---:|" * len(HEADERS) + "---|")
+    for r in rows:
+        fusion, modality = r.label
+        run = f"`{r.run.info.run_name}` {r.run.info.run_id[:8]}" if r.run else "no finished run"
+        cells = " | ".join(cell_md(r, m, best) for m in METRICS)
+        lines.append(f"| {fusion} | {modality} | {cells} | {run} |")
+    floor = trivial_values(rows)
+    if floor is not None:
+        cells = " | ".join(f"{floor[m]:.1f}" for m in METRICS)
+        lines.append(f"| {TRIVIAL_LABEL[0]} | {TRIVIAL_LABEL[1]} | {cells} | baseline |")
+    return "\n".join(lines) + "\n"
+
+
+def cell_tex(row: Row, m: str, best: dict) -> str:
+    ours = row.ours(m)
+    paper = f"{row.paper[m]:.1f}"
+    if ours is None:
+        return f"-- {{\\scriptsize({paper})}}"
+    text = f"{ours:.1f}"
+    if round(ours, 1) == round(best[m], 1):
+        text = f"\\textbf{{{text}}}"
+    if row.ci is not None:
+        text += f" {{\\scriptsize[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]}}"
+    diff = ours - row.paper[m]
+    sign = "+" if diff >= 0 else "$-$"
+    return f"{text} {{\\scriptsize({paper}, {sign}{abs(diff):.1f})}}"
+
+
+def latex(rows: list[Row], caption: str, label: str) -> str:
+    best = best_values(rows)
+    out = [
+        "% Generated by python -m trip_exp.report: ours (paper's, difference), percent.",
+        "\\begin{table}[t]",
+        "\\centering",
+        f"\\caption{{{caption}}}",
+        "\\begin{tabular}{@{}llccccc@{}}",
+        "\\toprule",
+        "Fusion & Modality & Prec & Rec & F1 & Trip IoU & Trip Obj Det. \\\\",
+        "\\midrule",
+    ]
+    previous = None
+    for r in rows:
+        fusion, modality = r.label
+        if previous is not None and fusion != previous:
+            out.append("\\midrule")
+        shown = fusion if fusion != previous else ""
+        cells = " & ".join(cell_tex(r, m, best) for m in METRICS)
+        out.append(f"{shown} & {modality} & {cells} \\\\")
+        previous = fusion
+    floor = trivial_values(rows)
+    if floor is not None:
+        cells = " & ".join(f"{floor[m]:.1f}" for m in METRICS)
+        out += ["\\midrule", f"{TRIVIAL_LABEL[0]} & {TRIVIAL_LABEL[1]} & {cells} \\\\"]
+    out += ["\\bottomrule", "\\end{tabular}", f"\\label{{{label}}}", "\\end{table}", ""]
+    return "\n".join(out)
+
+
+def csv_text(rows: list[Row]) -> str:
+    head = ["table", "fusion", "modality"]
+    head += [
+        f"{kind}_{m}" for m in METRICS for kind in ("ours", "ci_low", "ci_high", "paper", "diff")
+    ]
+    head += ["val_loss", "threshold", "grid_points", "run_id", "run_name"]
+    lines = [",".join(head)]
+    for r in rows:
+        vals = [r.table, r.fusion, r.modality]
+        for m in METRICS:
+            ours = r.ours(m)
+            lo, hi = r.ci[m] if r.ci is not None else ("", "")
+            vals += [
+                "" if ours is None else f"{ours:.2f}",
+                lo if lo == "" else f"{lo:.2f}",
+                hi if hi == "" else f"{hi:.2f}",
+                f"{r.paper[m]:.1f}",
+                "" if ours is None else f"{ours - r.paper[m]:+.2f}",
+            ]
+        metrics = r.run.data.metrics if r.run else {}
+        threshold = r.run.data.tags.get("threshold", "") if r.run else ""
+        vals += [
+            f"{metrics['val_loss']:.6g}" if "val_loss" in metrics else "",
+            f"{float(threshold):.3f}" if threshold else "",
+            str(r.candidates),
+            r.run.info.run_id if r.run else "",
+            r.run.info.run_name if r.run else "",
+        ]
+        lines.append(",".join(vals))
+    floor = trivial_values(rows)
+    if floor is not None:
+        vals = [rows[0].table, "trivial", "all_trip"]
+        for m in METRICS:
+            vals += [f"{floor[m]:.2f}", "", "", "", ""]
+        lines.append(",".join(vals + ["", "", "", "", ""]))
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,47 @@
+"""Which code can change a number in `results/`: the one definition behind the code deps of
+dvc.yaml's pretrain and experiment stages, the resume key's code fingerprint and the
+pretrained-net cache key (tests/test_pipeline.py checks dvc.yaml and what the stages import
+against it). The rest of the package is plumbing that decides where and how runs are logged,
+shown and launched, not what they compute: `tracking/`, `app/`, `report/` (its own stage),
+`tools/`, and the leaf helpers `errors.py`, `progress.py`, `locking.py`."""
+
+from __future__ import annotations
+
+# What every experiment runs, whatever its approach. Of `data/`, the reading of a data set
+# only: the twin and HHA are the data and hha stages' code, and reach an experiment as data.
+SHARED = (
+    "trip_exp/config",
+    "trip_exp/data/__init__.py",
+    "trip_exp/data/layout.py",
+    "trip_exp/data/folds.py",
+    "trip_exp/data/dataset.py",
+    "trip_exp/models",
+    "trip_exp/training",
+    "trip_exp/scoring",
+    "trip_exp/pipeline",
+    "trip_exp/approaches/__init__.py",
+)
+# The pretrained nets: FCN-32s trained on twin frames it renders itself.
+PRETRAIN = ("trip_exp/config", "trip_exp/data", "trip_exp/models", "trip_exp/training")
+
+
+def approach_module(name: str) -> str:
+    return f"trip_exp/approaches/{name}.py"
+
+
+def approach_code(name: str, modality: str | None = None) -> tuple[str, ...]:
+    """An approach's result code: the shared code, its module, and the modules of the
+    approaches whose nets it combines (late overlay: `none`'s)."""
+    from trip_exp.approaches import get
+
+    approach = get(name)
+    own = [approach_module(name)]
+    if approach.sources is not None:
+        sources = approach.sources(modality or approach.modalities[0]).values()
+        own += [approach_module(fusion) for fusion, _ in sources]
+    return SHARED + tuple(dict.fromkeys(own))
+
+
+def stage_code(names: list[str]) -> list[str]:
+    """The code deps of an experiment stage that runs these approaches."""
+    return sorted({path for name in names for path in approach_code(name)})

@@ -1,0 +1,1 @@
+"""The paper's metrics from per-frame counts, and scoring saved predictions."""

@@ -1,0 +1,75 @@
+"""The paper's two kinds of figure: precision-recall curves, and trip IoU against trip object
+detection, each with a circle at the max-F1 operating point (as in its Figs. 6-8)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+Curves = dict[str, np.ndarray]
+
+
+def _best(curves: Curves) -> int:
+    return int(np.argmax(curves["f1"]))
+
+
+def _figure(title: str) -> tuple[Figure, plt.Axes]:
+    fig, ax = plt.subplots(figsize=(5.0, 4.2), dpi=120)
+    ax.set_title(title, fontsize=10)
+    ax.set_xlim(0, 100)
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    return fig, ax
+
+
+def _curve_figure(series: dict[str, Curves], x: str, y: str, title: str, legend: str) -> Figure:
+    fig, ax = _figure(title)
+    for label, c in series.items():
+        (line,) = ax.plot(100 * c[x], 100 * c[y], label=label, lw=1.4)
+        i = _best(c)
+        ax.plot(100 * c[x][i], 100 * c[y][i], "o", mfc="none", ms=8, color=line.get_color())
+    ax.set_xlabel(LABELS[x])
+    ax.set_ylabel(LABELS[y])
+    ax.legend(fontsize=7, loc=legend)
+    fig.tight_layout()
+    return fig
+
+
+LABELS = {
+    "recall": "Recall (%)",
+    "precision": "Precision (%)",
+    "trip_obj_det": "Trip object detection (%)",
+    "trip_iou": "Trip IoU (%)",
+}
+
+
+def precision_recall(
+    series: dict[str, Curves], title: str = "Precision-recall", trivial: float | None = None
+) -> Figure:
+    """`trivial`: the everything-is-trip predictor's precision (a fraction), drawn as the
+    line every curve should stand above."""
+    fig = _curve_figure(series, "recall", "precision", title, "upper right")
+    if trivial is not None:
+        ax = fig.axes[0]
+        ax.axhline(100 * trivial, color="0.4", ls="--", lw=1, label="everything trip")
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def iou_vs_detection(series: dict[str, Curves], title: str = "Trip IoU vs object detection"):
+    return _curve_figure(series, "trip_obj_det", "trip_iou", title, "upper left")
+
+
+def curves_csv(curves: Curves) -> str:
+    keys = list(curves)
+    rows = [",".join(keys)]
+    rows += [",".join(f"{curves[k][i]:.6g}" for k in keys) for i in range(len(curves[keys[0]]))]
+    return "\n".join(rows) + "\n"
+
+
+def close(fig: Figure) -> None:
+    plt.close(fig)

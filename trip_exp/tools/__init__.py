@@ -1,0 +1,1 @@
+"""Maintenance commands: the README's results section and whether results/ matches the code."""

@@ -1,0 +1,334 @@
+"""Pretraining: the CPU stand-in for the NYUDv2 FCN-32s nets every stream of the paper starts from.
+
+The paper fine-tuned nets trained on NYUDv2's 40-class indoor segmentation: colour streams from
+the colour net, depth and HHA streams from the HHA net (docs/facts.md §4). Those weights only
+fit the paper profile's full-width VGG16, so for the cpu and smoke profiles this trains the
+profile's own FCN-32s on a multi-class indoor segmentation task rendered by the twin's
+renderer, on rooms Table I never sees (their own seeds, random looks and layouts), with room
+surfaces and object kinds as classes. The lowest-validation-loss snapshot is written as a state
+dict with Caffe layer names, which `model.weights.*` reads like a converted `.caffemodel`, with
+a JSON record beside it. Every pretraining is an MLflow run (experiment
+`trip_exp-pretrain-<profile>`).
+
+    python -m trip_exp.training.pretrain modality=rgb|hha [profile=cpu] [out=PATH]
+
+`model.init=twin` (the cpu and smoke profiles' default) makes or reuses these nets on demand,
+cached under `data/cache/pretrained/` by every parameter they depend on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from trip_exp.app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
+from trip_exp.config import PROJECT_ROOT, check_command_line, check_launcher, run_app
+from trip_exp.data.dataset import Sample
+from trip_exp.errors import USER_EXIT, UserError
+
+from .rooms import CLASSES, render_rooms, samples_of
+
+PRETRAIN_VERSION = 1  # bump when the rooms, the classes or the training change
+MODALITIES = ("rgb", "hha", "d")
+
+
+class PretrainError(UserError, ValueError):
+    """A pretraining setting that cannot work; names the key."""
+
+
+def spec(cfg: DictConfig, modality: str) -> dict:
+    """Everything a pretrained net depends on, its code included; hashed into its cache name."""
+    from trip_exp.result_code import PRETRAIN
+    from trip_exp.tracking.provenance import code_fingerprint
+
+    p = cfg.profile
+    return {
+        "version": PRETRAIN_VERSION,
+        "modality": modality,
+        "pretrain": OmegaConf.to_container(p.pretrain, resolve=True),
+        "render": [int(p.twin.height), int(p.twin.width)],
+        "input": [int(cfg.data.input.height), int(cfg.data.input.width)],
+        "normalise": str(cfg.data.normalise),
+        "width": float(cfg.model.width),
+        "dropout": float(cfg.model.dropout),
+        "classes": list(CLASSES),
+        # how it is computed: the same net, other float rounding, so other bits
+        "channels_last": bool(cfg.train.channels_last),
+        "fast_path": bool(cfg.train.fast_path),
+        "amp": bool(cfg.train.amp),
+        "code": code_fingerprint(PRETRAIN),
+    }
+
+
+def spec_hash(s: dict) -> str:
+    return hashlib.sha256(json.dumps(s, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def cache_path(cfg: DictConfig, modality: str) -> Path:
+    cache = Path(os.environ.get("TRIP_EXP_DATA", "data/cache"))
+    cache = cache if cache.is_absolute() else PROJECT_ROOT / cache
+    s = spec(cfg, modality)
+    return cache / "pretrained" / f"{cfg.profile.name}-{modality}-{spec_hash(s)}.pt"
+
+
+# --- training ------------------------------------------------------------------------------------
+
+
+def _train_cfg(cfg: DictConfig) -> DictConfig:
+    """The `train()` settings of a pretraining: the composed optimiser (conf/optimiser, Adam
+    by conf/pretrain.yaml) at the profile's pretraining rate, with no per-layer multipliers:
+    a pretrained net has no new layers."""
+    p = cfg.profile.pretrain
+    optimiser = OmegaConf.to_container(cfg.optimiser, resolve=True)
+    optimiser.update(lr=float(p.lr), final_lr_mult=1, first_lr_mult=1, shared_lr_mult=1)
+    for key in ("lrs", "lr_choice"):  # the fine-tuning grid's rates, not this one
+        optimiser.pop(key, None)
+    return OmegaConf.create(
+        {
+            "train": {
+                "iterations": int(p.iterations),
+                "val_every": int(p.val_every),
+                "device": cfg.train.device,
+                "amp": bool(cfg.train.amp),
+                "channels_last": bool(cfg.train.channels_last),
+                "fast_path": bool(cfg.train.fast_path),
+            },
+            "optimiser": optimiser,
+        }
+    )
+
+
+def mean_iou(model, samples: list[Sample], train_cfg: DictConfig) -> tuple[float, list[float]]:
+    """Mean over the classes present of the IoU on the validation rooms (at the input size)."""
+    from .loop import forward, resolve_device
+
+    n = len(CLASSES)
+    confusion = np.zeros((n, n), np.int64)
+    device = resolve_device(train_cfg.train.device)
+    model.to(device).eval()
+    with torch.no_grad():
+        for s in samples:
+            pred = forward(model, s, device).argmax(1)[0].cpu().numpy().ravel()
+            truth = s.target.numpy().ravel()
+            confusion += np.bincount(truth * n + pred, minlength=n * n).reshape(n, n)
+    tp = np.diag(confusion).astype(float)
+    union = confusion.sum(0) + confusion.sum(1) - tp
+    present = confusion.sum(1) > 0
+    iou = np.where(union > 0, tp / np.maximum(union, 1), 0.0)
+    return float(iou[present].mean()), iou.tolist()
+
+
+def experiment_name(cfg: DictConfig) -> str:
+    return str(cfg.tracking.experiment)  # conf/pretrain.yaml: trip_exp-pretrain-<profile>
+
+
+def check(cfg: DictConfig, modality: str) -> None:
+    if modality not in MODALITIES:
+        raise PretrainError(f"modality={modality}: pretraining makes {', '.join(MODALITIES)} nets")
+    p = cfg.profile.get("pretrain")
+    if p is None:
+        raise PretrainError(f"profile={cfg.profile.name} has no `pretrain` settings")
+    for key in ("iterations", "val_every"):
+        if int(p[key]) < 1:
+            raise PretrainError(f"profile.pretrain.{key} must be at least 1, not {p[key]}")
+
+
+def pretrain(
+    cfg: DictConfig, modality: str, out: Path, progress: bool = True, experiment: str | None = None
+) -> dict:
+    """Render the rooms, train, keep the best snapshot, write `out` (+ `.json`), log to MLflow.
+    The caller's torch random state is left as it was: a net made on demand inside a fold
+    must not change that fold's numbers."""
+    with torch.random.fork_rng(devices=[]):
+        return _pretrain(cfg, modality, out, progress, experiment)
+
+
+def _frames(cfg, modality: str, progress: bool) -> tuple[list[Sample], list[Sample]]:
+    """The pretraining's training and validation rooms, rendered and made into samples."""
+    p = cfg.profile.pretrain
+    seed = int(p.seed)
+    h, w = int(cfg.profile.twin.height), int(cfg.profile.twin.width)
+    size = (int(cfg.data.input.height), int(cfg.data.input.width))
+    rooms = render_rooms(seed, int(p.rooms.train), int(p.rooms.frames), h, w, show=progress)
+    val_rooms = render_rooms(
+        seed, int(p.rooms.val), int(p.rooms.val_frames), h, w, int(p.rooms.train), progress
+    )
+    train_set = samples_of(rooms, modality, size, cfg.data.normalise)
+    return train_set, samples_of(val_rooms, modality, size, cfg.data.normalise)
+
+
+def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
+    from trip_exp.tracking.provenance import library_versions
+
+    return {
+        "level": "pretrain",
+        "modality": modality,
+        "profile": cfg.profile.name,
+        "config_hash": spec_hash(s),
+        "seed": str(int(cfg.profile.pretrain.seed)),
+        "mlflow.source.git.commit": git["commit"],
+        "mlflow.source.git.dirty": git["dirty"],
+        "mlflow.source.name": "python -m trip_exp.training.pretrain",
+        "mlflow.source.type": "LOCAL",
+        "mlflow.note.content": f"The twin-pretrained {modality} FCN-32s of the "
+        f"{cfg.profile.name} profile: the CPU stand-in for the NYUDv2 nets the paper starts from.",
+    } | {f"version.{k}": v for k, v in library_versions().items()}
+
+
+def _pretrain(cfg, modality, out, progress, experiment) -> dict:
+    from trip_exp.models import FCN32s, set_fast_path
+    from trip_exp.tracking.provenance import flat_params, git_state
+    from trip_exp.tracking.runs import Tracker
+    from trip_exp.tracking.store import tracking_uri
+
+    from .loop import train
+
+    check(cfg, modality)
+    s, seed = spec(cfg, modality), int(cfg.profile.pretrain.seed)
+    print(f"pretraining the {modality} net ({cfg.profile.name} profile)", flush=True)
+    train_set, val_set = _frames(cfg, modality, progress)
+    torch.manual_seed(seed)
+    channels = 1 if modality == "d" else 3
+    width, dropout = float(cfg.model.width), float(cfg.model.dropout)
+    model = FCN32s(channels, width, dropout, source=modality, n_classes=len(CLASSES))
+    set_fast_path(model, bool(cfg.train.fast_path))
+    tcfg = _train_cfg(cfg)
+    tracker = Tracker(tracking_uri(cfg), experiment or experiment_name(cfg))
+    git = git_state()
+    with tracker.run(f"pretrain-{modality}", _tags(cfg, modality, s, git)) as run_id:
+        tracker.client.log_dict(run_id, s, "spec.json")
+        tracker.log_params(run_id, flat_params(OmegaConf.create(s)))
+        if git["diff"]:
+            tracker.client.log_text(run_id, git["diff"], "git.diff")
+        live = tracker.live_losses(run_id)
+        desc = f"pretrain {modality}"
+        result = train(model, train_set, val_set, tcfg, seed, desc, progress, on_validate=live)
+        miou, per_class = mean_iou(model, val_set, tcfg)
+        record = {
+            "modality": modality,
+            "classes": list(CLASSES),
+            "val_miou": miou,
+            "val_iou": dict(zip(CLASSES, per_class, strict=True)),
+            "best_iteration": result.best_iteration,
+            "best_val_loss": result.best_val_loss,
+            "train_frames": len(train_set),
+            "val_frames": len(val_set),
+            "seconds": round(result.seconds, 1),
+            "spec": s,
+            "mlflow_run": run_id,
+        }
+        metrics = {"val_miou": miou, "val_loss": result.best_val_loss}
+        tracker.log_metrics(run_id, metrics | {"train_seconds": result.seconds})
+        tracker.client.set_tag(run_id, "best_iteration", str(result.best_iteration))
+        tracker.log_metrics(run_id, {f"val_iou.{c}": v for c, v in record["val_iou"].items()})
+        _save(tracker, run_id, model, record, Path(out))
+    print(
+        f"pretrained {modality}: val mIoU {100 * miou:.1f}% over {len(CLASSES)} classes, best "
+        f"iteration {result.best_iteration}/{result.iterations}, {result.seconds:.0f} s -> {out}",
+        flush=True,
+    )
+    return record
+
+
+def _save(tracker, run_id: str, model, record: dict, out: Path) -> None:
+    """The net's weights (no frozen upsampling) and its JSON record beside them, written aside
+    and moved into place: never a half file."""
+    from trip_exp.tracking.provenance import file_digest
+    from trip_exp.tracking.runs import temp_dir
+
+    state = {
+        k: v.detach().cpu().clone()
+        for k, v in model.state_dict().items()
+        if not k.startswith("upscore.")
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with temp_dir() as tmp:
+        tmp_pt = Path(tmp) / out.name
+        torch.save(state, tmp_pt)
+        record["sha256"] = file_digest(tmp_pt)
+        tmp_json = Path(tmp) / (out.stem + ".json")
+        tmp_json.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+        tracker.log_file(run_id, tmp_json)
+        os.replace(tmp_json, out.with_suffix(".json"))
+        os.replace(tmp_pt, out)
+
+
+def needed(cfg: DictConfig) -> list[str]:
+    """Which pretrained nets an approach starts from: rgb for colour streams, hha for HHA
+    streams, `model.depth_from` (hha or d) for depth streams; early fusion's extra
+    first-layer filters come from the second modality's net."""
+    if cfg.model.name != "fcn32s_vgg16":
+        return []
+    m = cfg.modality.name
+    second = cfg.model.get("depth_from", "hha") if m == "d" else m
+    return [second] if cfg.fusion.name == "none" else ["rgb", second]
+
+
+def ensure(cfg: DictConfig, progress: bool = True) -> dict[str, str]:
+    """With `model.init=twin`: the paths of the approach's pretrained nets, made on first use
+    (under a lock, so parallel jobs make each one once)."""
+    from trip_exp.locking import named_lock
+
+    paths = {}
+    for modality in needed(cfg):
+        path = cache_path(cfg, modality)
+        with named_lock(f"pretrain-{path.stem}"):
+            if not path.is_file():  # its own experiment, whatever the approach logs to
+                pretrain(cfg, modality, path, progress, f"trip_exp-pretrain-{cfg.profile.name}")
+        paths[modality] = str(path)
+    return paths
+
+
+# --- command -------------------------------------------------------------------------------------
+
+
+def _main() -> None:
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="../conf", config_name="pretrain")
+    def main(cfg: DictConfig) -> None:
+        stop_on_signals()
+        follow_parent()
+        if cfg.train.threads:
+            torch.set_num_threads(int(cfg.train.threads))
+        modality = cfg.modality.name
+        try:
+            check(cfg, modality)
+            if cfg.out:
+                out = Path(cfg.out)
+            elif cfg.out_dir:
+                out = Path(cfg.out_dir) / f"{modality}.pt"
+            else:
+                out = cache_path(cfg, modality)
+            if not (cfg.out or cfg.out_dir) and out.is_file():
+                print(f"pretrained {modality} net up to date: {out}")
+                return
+            pretrain(cfg, modality, out)
+        except UserError as err:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(USER_EXIT)
+        except Killed as err:  # its run ended KILLED, no weights written
+            exit_killed(err)
+
+    try:
+        check_launcher(sys.argv[1:])
+        check_command_line(sys.argv[1:], "pretrain")
+    except UserError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(USER_EXIT)
+    try:
+        run_app(main)
+    except Killed as err:  # in the sweep process: its workers are stopped
+        print(f"stopped by {err}: the runs it had open ended KILLED", file=sys.stderr)
+        exit_killed(err)
+
+
+if __name__ == "__main__":
+    _main()
