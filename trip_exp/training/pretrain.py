@@ -29,7 +29,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from trip_exp.app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
-from trip_exp.config import PROJECT_ROOT, check_command_line, check_launcher, run_app
+from trip_exp.config import CONF_DIR, PROJECT_ROOT, check_command_line, check_launcher, run_app
 from trip_exp.data.dataset import Sample
 from trip_exp.errors import USER_EXIT, UserError
 
@@ -292,7 +292,7 @@ def ensure(cfg: DictConfig, progress: bool = True) -> dict[str, str]:
 def _main() -> None:
     import hydra
 
-    @hydra.main(version_base="1.3", config_path="../conf", config_name="pretrain")
+    @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="pretrain")
     def main(cfg: DictConfig) -> None:
         stop_on_signals()
         follow_parent()
