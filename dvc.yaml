@@ -16,6 +16,7 @@ stages:
     cmd: python -m trip_exp.data synth --profile ${profile} --seed ${data_seed} --out ${data} --force --jobs ${jobs} --no-hha
     deps:
       - requirements.lock  # the same code on other library versions is another program
+      - trip_exp/data/__main__.py  # the command
       - trip_exp/data/twin
     params:
       - profile
@@ -30,6 +31,8 @@ stages:
     deps:
       - ${data}
       - requirements.lock
+      - trip_exp/data/__main__.py  # the command
+      - trip_exp/data/layout.py  # reads the depth frames
       - trip_exp/data/hha.py
     params:
       - floor_limit_m

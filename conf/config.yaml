@@ -8,7 +8,7 @@ defaults:
   - model: fcn32s_vgg16
   - data: synthetic
   - folds: by_floor
-  - optimiser: sgd_caffe
+  - optimiser: ???  # the profile chooses it (conf/profile/*.yaml)
   - tracking: local
   - profile: cpu   # sets the groups' sizes (model.width, data.input, ...) and the optimiser
   - override hydra/help: trip_exp

@@ -474,7 +474,7 @@ def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
     assert tags["mlflow.source.type"] == "LOCAL" and tags["mlflow.user"]
     assert len(tags["mlflow.source.git.commit"]) == 40
     assert "Early fusion" in tags["mlflow.note.content"]
-    assert 'Table I, row "early, RGB-D"' in tags["mlflow.note.content"]
+    assert 'Table I, row "Early RGB-D"' in tags["mlflow.note.content"]
     params = run.data.params
     assert params["fusion.name"] == "early" and "optimiser.lr" in params
     noise = ("tracking.", "resume", "dry_run", "receipt", "data.cache_dir", "data.height")

@@ -36,7 +36,16 @@ def fake_curves(scale: float) -> dict[str, np.ndarray]:
 
 
 def add_run(
-    tracker, fusion, modality, f1, val_loss, folds="by_floor", model="fcn32s_vgg16", seed=0, lr=None
+    tracker,
+    fusion,
+    modality,
+    f1,
+    val_loss,
+    folds="by_floor",
+    model="fcn32s_vgg16",
+    seed=0,
+    lr=None,
+    params=None,
 ):
     tags = {
         "seed": str(seed),
@@ -54,6 +63,8 @@ def add_run(
     with tracker.run(name, tags) as run_id:
         tracker.client.log_param(run_id, "optimiser.lr", str(lr if lr is not None else val_loss))
         tracker.client.log_param(run_id, "seed", str(seed))
+        for key, value in (params or {}).items():
+            tracker.client.log_param(run_id, key, value)
         tracker.log_metrics(
             run_id,
             {
@@ -117,6 +128,30 @@ def test_report_tables_select_by_validation_loss(tmp_path, capsys):
     assert len(table) == 11 and "f1_ours" in table and "f1_paper" in table
     assert "Tables I and II" in report.data.tags["mlflow.note.content"]
     assert not list(tmp_path.glob(".report-*"))  # the temporary folder is gone
+
+
+def test_an_exploratory_run_gets_its_own_row_not_the_papers(tmp_path):
+    """Late overlay's validation loss does not depend on `fusion.combine`, so a newer run
+    with `combine=max` used to win the tie and replace the paper's row. A row is an identity:
+    the registered approach with its registered settings; other settings are a row of their own."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "explore")
+    paper = add_run(
+        tracker, "late_overlay", "hha", 0.40, 0.2, params={"fusion.combine": "probabilities"}
+    )
+    tried = add_run(tracker, "late_overlay", "hha", 0.30, 0.2, params={"fusion.combine": "max"})
+    out = tmp_path / "r"
+    assert report_main(["--tracking-uri", uri, "--experiment", "explore", "--out", str(out)]) == 0
+    lines = (out / "table1.md").read_text().splitlines()
+    (row,) = [line for line in lines if line.startswith("| Late Overl. | RGB-HHA |")]
+    assert paper[:8] in row and "40.0" in row and tried[:8] not in row
+    (extra,) = [line for line in lines if "RGB-HHA (combine=max)" in line]
+    assert tried[:8] in extra and "30.0" in extra and "/ –" in extra
+    table = list(csv_rows(out / "table1.csv"))
+    assert [r["run_id"] for r in table if r["fusion"] == "late_overlay" and r["run_id"]] == [
+        paper,
+        tried,
+    ]
 
 
 def test_seeds_of_one_grid_point_are_pooled(tmp_path):
@@ -245,6 +280,7 @@ def smoke_params(repo, grid: bool):
     params["profile"] = "smoke"
     params["launch"] = "hydra/launcher=basic"  # no worker start-up per stage: quicker here
     params["grid"] = "paper" if grid else "default"
+    params["seeds"] = "0"  # one seed keeps the smoke pipeline within minutes
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
 
 
@@ -273,7 +309,7 @@ def run_pipeline(tmp_path, grid: bool):
     claims = (repo / "results" / "claims.md").read_text()
     verdicts = ("supported", "contradicted", "inconclusive", "withheld")
     assert sum(claims.count(f"**{v}**") for v in verdicts) == len(
-        yaml.safe_load((PROJECT_ROOT / "trip_exp" / "claims.yaml").read_text())["claims"]
+        yaml.safe_load((PROJECT_ROOT / "trip_exp" / "report" / "claims.yaml").read_text())["claims"]
     )
     # The smoke profile's nets barely beat the trivial predictor: no verdict from them.
     assert "**withheld** (the nets did not learn:" in claims

@@ -13,6 +13,5 @@ model:
   region: 0.25   # region side as a fraction of the image height
   overlap: 0.5   # between neighbouring regions
   crop: 227      # regions are resized to crop x crop, as AlexNet's input
-  init: msra    # no pre-trained AlexNet here; model.weights are the FCN's, unused
   depth_from: hha
   weights: {rgb: null, hha: null, d: null}

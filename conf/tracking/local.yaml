@@ -3,4 +3,3 @@ name: local
 uri: null
 experiment: trip_exp-${profile.name}-${data.name}
 timeout_s: 60      # an unreachable server: give up after this long (all retries), naming it
-system_metrics: false   # CPU, memory and GPU use, every 10 s (profile=paper turns it on)

@@ -5,4 +5,3 @@ name: server
 uri: http://127.0.0.1:5000
 experiment: trip_exp-${profile.name}-${data.name}
 timeout_s: 60      # an unreachable server: give up after this long (all retries), naming it
-system_metrics: false   # CPU, memory and GPU use, every 10 s (profile=paper turns it on)

@@ -16,8 +16,8 @@ import sys
 from omegaconf import DictConfig
 
 # Seconds per training iteration (validation included) of each approach, and per pretraining
-# iteration, as `dvc repro` measured them for the committed results (9e319eb, channels-last and
-# the fast path): 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none
+# iteration, as `dvc repro` measured them for the committed results (channels-last and the
+# fast path): 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none
 # job alone (the others there come from the store's own runs, or show no estimate).
 MEASURED = {
     "cpu": {

@@ -152,22 +152,19 @@ def _hha(args) -> None:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m trip_exp.data",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    depth_unit = {"type": float, "default": DEPTH_UNIT_M}
+    depth_help = "metres per depth PNG unit (default %(default)s)"
     p = sub.add_parser("inspect", help="summarise a data set in the real layout")
     p.add_argument("root")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument(
-        "--depth-unit",
-        type=float,
-        default=DEPTH_UNIT_M,
-        help="metres per depth PNG unit (default %(default)s)",
-    )
+    p.add_argument("--depth-unit", **depth_unit, help=depth_help)
     p.add_argument("--on-bad-frame", choices=["error", "skip"], default="error")
     p.set_defaults(run=_inspect)
     p = sub.add_parser("synth", help="write the synthetic twin in the real layout")
@@ -185,33 +182,20 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=_synth)
     p = sub.add_parser("hha", help="write HHA/ (and HHA_2/ with --floor-limit) from depth")
     p.add_argument("root")
-    p.add_argument(
-        "--floor-limit",
-        type=float,
-        default=None,
-        help=f"metres below the camera the floor may be at most (the paper: {PAPER_FLOOR_LIMIT_M})",
-    )
-    p.add_argument(
-        "--camera",
-        type=_camera,
-        default=None,
-        help="fx,fy,cx,cy (0-based pixels); default: the twin's, else Kinect 2's",
-    )
-    p.add_argument(
-        "--depth-unit",
-        type=float,
-        default=DEPTH_UNIT_M,
-        help="metres per depth PNG unit (default %(default)s)",
-    )
+    limit = f"metres below the camera the floor may be at most (the paper: {PAPER_FLOOR_LIMIT_M})"
+    p.add_argument("--floor-limit", type=float, default=None, help=limit)
+    camera = "fx,fy,cx,cy (0-based pixels); default: the twin's, else Kinect 2's"
+    p.add_argument("--camera", type=_camera, default=None, help=camera)
+    p.add_argument("--depth-unit", **depth_unit, help=depth_help)
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help="write OUT/<sequence>/HHA*/ instead of inside ROOT (data.hha_root=OUT)",
-    )
+    out = "write OUT/<sequence>/HHA*/ instead of inside ROOT (data.hha_root=OUT)"
+    p.add_argument("--out", type=Path, default=None, help=out)
     p.set_defaults(run=_hha)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     try:
         args.run(args)
     except UserError as err:

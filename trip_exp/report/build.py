@@ -28,7 +28,16 @@ from trip_exp.scoring.metrics import METRICS
 from trip_exp.tracking import environment
 
 from .evidence import LEARNED_RATIO
-from .tables import Row, csv_text, latex, markdown, paper_rows, select, trivial_values
+from .tables import (
+    Row,
+    csv_text,
+    extra_rows,
+    latex,
+    markdown,
+    paper_rows,
+    select,
+    trivial_values,
+)
 
 
 class ReportError(UserError, RuntimeError):
@@ -357,7 +366,7 @@ def table_columns(rows: list[Row]) -> dict[str, list]:
         columns[f"{m}_ours"] = [r.ours(m) for r in rows]
         columns[f"{m}_ci95_low"] = [r.ci[m][0] if r.ci else None for r in rows]
         columns[f"{m}_ci95_high"] = [r.ci[m][1] if r.ci else None for r in rows]
-        columns[f"{m}_paper"] = [r.paper[m] for r in rows]
+        columns[f"{m}_paper"] = [r.paper[m] if r.has_paper() else None for r in rows]
     columns["run_id"] = [r.run.info.run_id if r.run else "" for r in rows]
     return columns
 
@@ -370,6 +379,8 @@ def write_report(
         wanted = receipt_runs(receipts)
         runs = [r for r in runs if r.info.run_id in wanted]
     rows = paper_rows()
+    rows += extra_rows(rows, runs)  # runs of other approaches or settings: rows of their own
+    rows.sort(key=lambda r: r.table)  # stable: each table's paper rows, then its extra ones
     select(rows, runs)
     if not any(r.run is not None for r in rows):
         raise ReportError(

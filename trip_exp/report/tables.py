@@ -5,6 +5,7 @@ and CSV, ours beside the paper's with the difference."""
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,18 +16,6 @@ from trip_exp.scoring.metrics import METRICS
 
 PAPER_TABLES = Path(__file__).with_name("paper_tables.csv")
 HEADERS = ("Prec", "Rec", "F1", "Trip IoU", "Trip Obj Det")
-FUSION_NAMES = {
-    "none": "None",
-    "early": "Early",
-    "late_overlay": "Late Overl.",
-    "mid": "Mid",
-    "late_prop": "Late Prop.",
-    "tripnet": "TripNet",
-}
-MODALITY_NAMES = {
-    "none": {"d": "Depth", "hha": "HHA", "rgb": "RGB"},
-    "fused": {"d": "RGB-D", "hha": "RGB-HHA"},
-}
 
 
 @dataclass
@@ -41,17 +30,26 @@ class Row:
     seeds: list = field(default_factory=list)  # runs of the selected point, one per seed
     learned: bool | None = None  # F1 clearly above the trivial predictor's (evidence.learned)
     seed_f1: list = field(default_factory=list)  # each seed's F1 on its own, percent
+    # Settings of the approach that differ from its registered config (`fusion.combine=max`):
+    # empty for the paper's rows; a run with other settings fills a row of its own.
+    variant: tuple = ()
 
     @property
     def key(self) -> str:
-        return self.fusion if self.fusion == "tripnet" else f"{self.fusion}-{self.modality}"
+        base = self.fusion if self.fusion == "tripnet" else f"{self.fusion}-{self.modality}"
+        return base + "".join(f".{k.split('.', 1)[1]}_{v}" for k, v in self.variant)
 
     @property
     def label(self) -> tuple[str, str]:
-        if self.fusion == "tripnet":
-            return "TripNet", "RGB"
-        group = "none" if self.fusion == "none" else "fused"
-        return FUSION_NAMES[self.fusion], MODALITY_NAMES[group][self.modality]
+        from trip_exp.approaches import get
+
+        fusion, modality = get(self.fusion).row_label(self.modality)
+        if self.variant:
+            modality += " (" + ", ".join(f"{k.split('.', 1)[1]}={v}" for k, v in self.variant) + ")"
+        return fusion, modality
+
+    def has_paper(self) -> bool:
+        return not any(math.isnan(v) for v in self.paper.values())
 
     def ours(self, metric: str) -> float | None:
         """Percent; the mean over seeds when the selected point ran with several."""
@@ -75,17 +73,64 @@ def paper_rows() -> list[Row]:
         ]
 
 
-def matches(row: Row, tags: dict) -> bool:
-    folds = "by_floor" if row.table == "I" else "ground_floor"
-    if tags.get("folds") != folds:
-        return False
-    if row.fusion == "tripnet":
-        return tags.get("model") == "tripnet"
-    return (
-        tags.get("model") == "fcn32s_vgg16"
-        and tags.get("fusion") == row.fusion
-        and tags.get("modality") == row.modality
+def identity(run) -> tuple[str, str, str, tuple] | None:
+    """(table, approach, modality, variant) of an approach run: which row it can fill."""
+    tags = run.data.tags
+    table = {"by_floor": "I", "ground_floor": "II"}.get(tags.get("folds"))
+    if table is None or "fusion" not in tags:
+        return None
+    from trip_exp.approaches import key
+
+    approach = key(tags.get("model", ""), tags["fusion"])
+    return table, approach, tags.get("modality", ""), variant(run)
+
+
+def matches(row: Row, run) -> bool:
+    return identity(run) == (row.table, row.fusion, row.modality, row.variant)
+
+
+def variant(run) -> tuple:
+    """The run's `fusion.*` settings that differ from its fusion's composed defaults, less
+    those its grid sweeps (grid points are chosen among, not rows of their own)."""
+    fusion = run.data.tags.get("fusion", "")
+    defaults, swept = fusion_defaults(fusion)
+    return tuple(
+        sorted(
+            (k, v)
+            for k, v in run.data.params.items()
+            if k.startswith("fusion.") and k in defaults and k not in swept and v != defaults[k]
+        )
     )
+
+
+@functools.cache
+def fusion_defaults(fusion: str) -> tuple[dict[str, str], frozenset[str]]:
+    """A fusion's registered settings as run params (`fusion.combine` -> "probabilities"), and
+    the `fusion.*` keys its grid (sweeps/grid_<fusion>.yaml) sweeps."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from trip_exp.approaches import get
+    from trip_exp.config import CONF_DIR, PROJECT_ROOT
+    from trip_exp.tracking.provenance import flat_params
+
+    if not (CONF_DIR / "fusion" / f"{fusion}.yaml").is_file():
+        return {}, frozenset()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", [f"fusion={fusion}", f"modality={get(fusion).modalities[0]}"])
+    params = {k: v for k, v in flat_params(cfg).items() if k.startswith("fusion.")}
+    grid = PROJECT_ROOT / "sweeps" / f"grid_{fusion}.yaml"
+    sweep = OmegaConf.load(grid).hydra.sweeper.params if grid.is_file() else {}
+    return params, frozenset(k for k in sweep if k.startswith("fusion."))
+
+
+def extra_rows(rows: list[Row], runs) -> list[Row]:
+    """A row for every identity among the runs that no row of the paper has: another
+    approach, or a registered one with other settings. Their paper values are NaN."""
+    known = {(r.table, r.fusion, r.modality, r.variant) for r in rows}
+    found = sorted({i for r in runs if (i := identity(r)) is not None} - known)
+    nan = {m: math.nan for m in METRICS}
+    return [Row(t, f, m, dict(nan), variant=v) for t, f, m, v in found]
 
 
 # Parameters that do not make another grid point: the seed (seeds are pooled) and where or
@@ -113,7 +158,7 @@ def select(rows: list[Row], runs) -> None:
     """Per row, the grid point with the lowest validation loss (averaged over its seeds'
     runs; the newest run of each seed; newest first on ties)."""
     for row in rows:
-        mine = [r for r in runs if matches(row, r.data.tags)]
+        mine = [r for r in runs if matches(row, r)]
         row.candidates = len(mine)
         points: dict[tuple, dict[str, object]] = {}
         for r in sorted(mine, key=lambda r: -r.info.start_time):
@@ -143,7 +188,7 @@ def best_values(rows: list[Row]) -> dict[str, float]:
 def cell_md(row: Row, m: str, best: dict) -> str:
     ours = row.ours(m)
     if ours is None:
-        return f"missing / {row.paper[m]:.1f}"
+        return f"missing / {row.paper[m]:.1f}" if row.has_paper() else "missing / –"
     text = f"{ours:.1f}"
     if round(ours, 1) == round(best[m], 1):
         text = f"**{text}**"
@@ -151,6 +196,8 @@ def cell_md(row: Row, m: str, best: dict) -> str:
         text += f" ± {row.spread(m):.1f}"
     if row.ci is not None:
         text += f" [{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]"
+    if not row.has_paper():
+        return f"{text} / –"
     return f"{text} / {row.paper[m]:.1f} ({ours - row.paper[m]:+.1f})"
 
 
@@ -185,7 +232,7 @@ def markdown(rows: list[Row], title: str, header: str) -> str:
 
 def cell_tex(row: Row, m: str, best: dict) -> str:
     ours = row.ours(m)
-    paper = f"{row.paper[m]:.1f}"
+    paper = f"{row.paper[m]:.1f}" if row.has_paper() else "--"
     if ours is None:
         return f"-- {{\\scriptsize({paper})}}"
     text = f"{ours:.1f}"
@@ -193,6 +240,8 @@ def cell_tex(row: Row, m: str, best: dict) -> str:
         text = f"\\textbf{{{text}}}"
     if row.ci is not None:
         text += f" {{\\scriptsize[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]}}"
+    if not row.has_paper():
+        return f"{text} {{\\scriptsize(--)}}"
     diff = ours - row.paper[m]
     sign = "+" if diff >= 0 else "$-$"
     return f"{text} {{\\scriptsize({paper}, {sign}{abs(diff):.1f})}}"
@@ -243,8 +292,8 @@ def csv_text(rows: list[Row]) -> str:
                 "" if ours is None else f"{ours:.2f}",
                 lo if lo == "" else f"{lo:.2f}",
                 hi if hi == "" else f"{hi:.2f}",
-                f"{r.paper[m]:.1f}",
-                "" if ours is None else f"{ours - r.paper[m]:+.2f}",
+                f"{r.paper[m]:.1f}" if r.has_paper() else "",
+                "" if ours is None or not r.has_paper() else f"{ours - r.paper[m]:+.2f}",
             ]
         metrics = r.run.data.metrics if r.run else {}
         threshold = r.run.data.tags.get("threshold", "") if r.run else ""

@@ -203,7 +203,7 @@ def provenance_tags(
     cfg: DictConfig, roots: list[Path], git: dict, chash: str, key: str
 ) -> dict[str, str]:
     """`roots`: the data set, then any folder of derived inputs (`input_roots`)."""
-    from trip_exp.approaches import of
+    from trip_exp.approaches import approach_name, of
     from trip_exp.result_code import approach_code
 
     digests = [data_digest(r) for r in roots]
@@ -222,6 +222,7 @@ def provenance_tags(
         "data_digest": digest,
         "data_root": str(roots[0]),
         "seed": str(cfg.seed),
+        "approach": approach_name(cfg),  # its seeds' runs share it: group by it in the UI
         "fusion": cfg.fusion.name,
         "modality": cfg.modality.name,
         "model": cfg.model.name,

@@ -25,9 +25,9 @@ footer: |
     python -m trip_exp data=trip_dataset data.root=/path/to/K2      # the real data set
     mlflow ui --backend-store-uri sqlite:///<project>/mlflow.db --workers 1   # 127.0.0.1:5000
 
-  How a net is computed (the same net, other rounding; README "Training speed"):
+  How a net is computed (the same net, other rounding; docs/performance.md):
     train.fast_path=false     the plain FCN computation (no trimmed margins, no matmul head)
-    train.channels_last=false NCHW activations; both false: the training before issue 17
+    train.channels_last=false NCHW activations; both false: benchmarks/train.py's plain loop
     train.stack=folds         an approach's folds as one stacked net (default: on CUDA only)
     train.amp=true            bf16 autocast (CUDA; CPU with AMX or AVX512-BF16): faster,
                               bf16 rounding, other numbers; off by default

@@ -246,7 +246,11 @@ def _place(kind, x, z, yaw, rng, scene, cache) -> list[SceneObject]:
     if kind == "ladder":
         pose = rng.choice(["lying", "lying", "leaning", "standing"])
         return [ladder(x, z, yaw, 0.0, mat, pose=str(pose), length=rng.uniform(1.8, 3.0))]
-    # a trestle with things on its top: the same kinds, but not hazards up there
+    return _trestle(x, z, yaw, mat, rng, scene, cache)
+
+
+def _trestle(x, z, yaw, mat, rng, scene, cache) -> list[SceneObject]:
+    """A trestle with things on its top: the same kinds, but not hazards up there."""
     height = rng.uniform(0.8, 0.95)
     objs = [trestle(x, z, yaw, 0.0, mat, height=height)]
     R = rot_y(yaw)
