@@ -253,6 +253,12 @@ stages:
           cache: false
       - results/fig_seeds.pdf:
           cache: false
+      - results/fig_training.png:
+          cache: false
+      - results/fig_training.pdf:
+          cache: false
+      - results/report.html:  # the whole report in one self-contained page
+          cache: false
     metrics:
       - results/metrics.json:
           cache: false

@@ -53,12 +53,15 @@ def valid(fusion: str, modality: str) -> bool:
 VALID = [(f, m) for f in options("fusion") for m in options("modality") if valid(f, m)]
 
 
-def test_the_valid_approaches_are_table_one_rows():
-    """The approach rule (`config.check_approach`) admits exactly the paper's 11 rows."""
+def test_the_valid_approaches_are_the_registered_ones_and_cover_table_one():
+    """The approach rule admits exactly the registry's fusion/modality pairs, and those hold
+    the paper's 11 rows of Table I."""
+    from trip_exp.approaches import every
     from trip_exp.report.tables import paper_rows
 
+    registered = {(a.name, m) for a in every() if not a.fixed for m in a.modalities}
     table1 = {(r.fusion, r.modality) for r in paper_rows() if r.table == "I"}
-    assert set(VALID) == table1 and len(table1) == 11
+    assert set(VALID) == registered and table1 <= registered and len(table1) == 11
 
 
 @pytest.mark.parametrize(("fusion", "modality"), VALID)

@@ -188,7 +188,7 @@ def test_a_claim_whose_seeds_disagree_is_not_supported():
 
 
 def test_one_seed_still_reports_and_says_seed_variance_is_not_measured(data):
-    from trip_exp.report.build import claims_md
+    from trip_exp.report.text import claims_md
 
     truth, probs = data
     stats = {"I": {"good": [folds_of(truth, probs[0.6])], "weak": [folds_of(truth, probs[0.3])]}}

@@ -50,6 +50,11 @@ def eight(tmp_path_factory, cache):
 def test_multirun_builds_the_run_tree(eight):
     assert eight.proc.returncode == 0, eight.proc.stderr[-3000:]
     assert "sweep: 8 FINISHED" in eight.proc.stdout
+    # The sweep ends with its approaches side by side, the runs it added, and the UI link.
+    table = eight.proc.stdout.split("sweep: 8 FINISHED", 1)[1]
+    assert "F1 % [95 % interval]" in table and "everything-is-trip predictor" in table
+    assert "Late Prop. RGB-HHA" in table and "added by the sweep: none-" in table
+    assert "browse: mlflow ui" in table
     client = MlflowClient(eight.uri)
     approaches = runs_of(eight.uri, "approach")
     fused = [r for r in approaches if r.data.tags["fusion"] != "none"]

@@ -23,8 +23,8 @@ LAYERS = (
     ("scoring",),
     ("tracking",),
     ("pipeline",),
-    ("app",),
     ("report",),
+    ("app",),
     ("tools", "__main__"),
 )
 # (importer, imported): upward imports that are part of the design.

@@ -251,15 +251,52 @@ def test_the_readme_shows_the_committed_results():
     assert quoted == section(PROJECT_ROOT / "results"), "run `python -m trip_exp.tools.readme`"
 
 
-# The approaches each experiment stage runs (dvc.yaml's commands and params.yaml's maps).
-STAGE_APPROACHES = {
-    "table1@none": ["none"],
-    "table1@early": ["early"],
-    "table1@mid": ["mid"],
-    "table1@late_prop": ["late_prop"],
-    "late_overlay": ["late_overlay"],
-    "table2": ["none", "tripnet"],
-}
+def approaches_of(stage: str) -> list[str]:
+    """The approaches an experiment stage runs, read from dvc.yaml and params.yaml: a foreach
+    stage's key, a `+sweep=grid_<approach>` command's approach, or the approaches of the
+    `+approach=` files a sweep lists (Table II)."""
+    import re
+
+    from trip_exp.approaches import key as approach_key
+
+    name, _, key = stage.partition("@")
+    cmd = DVC["stages"][name].get("do", DVC["stages"][name])["cmd"]
+    if key:
+        return [key]
+    if grid := re.search(r"\+sweep=grid_(\w+)", cmd):
+        return [grid[1]]
+    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    sweep = re.search(r"\+sweep=\$\{([\w.]+)\}", cmd)[1].split(".")
+    sweep_file = PROJECT_ROOT / "sweeps" / f"{params[sweep[0]][sweep[1]]}.yaml"
+    listed = yaml.safe_load(sweep_file.read_text())["hydra"]["sweeper"]["params"]["+approach"]
+    found = set()
+    for option in listed.split(","):
+        chosen = {"model": "fcn32s_vgg16"}
+        for entry in yaml.safe_load(
+            (PROJECT_ROOT / "conf/approach" / f"{option}.yaml").read_text()
+        )["defaults"]:
+            if isinstance(entry, dict):
+                for k, v in entry.items():
+                    chosen[k.removeprefix("override ").strip("/")] = v
+        found.add(
+            approach_key(
+                option if option == "tripnet" else chosen["model"], chosen.get("fusion", "none")
+            )
+        )
+    return sorted(found)
+
+
+def experiment_stages() -> list[str]:
+    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    stages = []
+    for name, stage in DVC["stages"].items():
+        if "python -m trip_exp " not in stage.get("do", stage)["cmd"] + " ":
+            continue
+        stages += [f"{name}@{k}" for k in params[name]] if "foreach" in stage else [name]
+    return stages
+
+
+STAGE_APPROACHES = {s: approaches_of(s) for s in experiment_stages()}
 
 
 def code_deps(stage: str) -> set[str]:

@@ -276,3 +276,19 @@ def test_fine_tuning_from_pretrained_nets_is_deterministic(pretrained):
     assert a.training.val_history == b.training.val_history
     for key in a.predictions:
         assert np.array_equal(a.predictions[key], b.predictions[key])
+
+
+def test_the_pretraining_optimiser_is_read_from_conf_optimiser():
+    """conf/optimiser/adam.yaml at the profile's pretraining rate, without multipliers: a
+    change there (or on the command line) reaches the pretraining."""
+    from hydra import compose, initialize_config_dir
+
+    from trip_exp.config import CONF_DIR
+    from trip_exp.training.pretrain import _train_cfg
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("pretrain", ["profile=smoke", "optimiser.weight_decay=0.001"])
+    opt = _train_cfg(cfg).optimiser
+    assert opt.name == "adam" and opt.weight_decay == 0.001 and opt.lr == cfg.profile.pretrain.lr
+    assert (opt.final_lr_mult, opt.first_lr_mult, opt.shared_lr_mult) == (1, 1, 1)
+    assert opt.bias_lr_mult == 2 and list(opt.betas) == [0.9, 0.999]

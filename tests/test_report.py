@@ -352,3 +352,58 @@ def test_report_reads_the_profiles_experiment_by_default(tmp_path, capsys):
     assert report_main(["--tracking-uri", uri, "--profile", "smoke", "--out", out]) == 2
     err = capsys.readouterr().err
     assert "no experiment 'trip_exp-smoke-synthetic'" in err and "trip_exp-cpu-synthetic" in err
+
+
+def test_a_report_that_fails_ends_its_run_failed_and_leaves_out_alone(tmp_path, monkeypatch):
+    """The report run goes through the `Tracker`: an exception ends it FAILED with the
+    reason, never RUNNING, and the output folder is not half written."""
+    from trip_exp.report import logged
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "failing")
+    add_run(tracker, "none", "rgb", 0.40, val_loss=0.2)
+
+    def broken(*args):
+        raise RuntimeError("the store went away")
+
+    monkeypatch.setattr(logged, "_log_report", broken)
+    out = tmp_path / "r"
+    with pytest.raises(RuntimeError):
+        report_main(["--tracking-uri", uri, "--experiment", "failing", "--out", str(out)])
+    (report,) = tracker.client.search_runs([tracker.experiment_id], "tags.level = 'report'")
+    assert report.info.status == "FAILED"
+    assert report.data.tags["error"] == "RuntimeError: the store went away"
+    assert report.data.tags["mlflow.source.git.commit"]
+    assert not list(out.glob("*"))
+
+
+def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
+    """results/report.html: the seven sections in order, every image inline, no external URL,
+    and the same runs give the same bytes."""
+    import re
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "html")
+    for seed, f1 in ((0, 0.40), (1, 0.44)):
+        add_run(tracker, "none", "hha", f1, val_loss=0.2, seed=seed, lr=1)
+    add_run(tracker, "late_prop", "hha", 0.45, val_loss=0.2)
+    pages = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert report_main(["--tracking-uri", uri, "--experiment", "html", "--out", str(out)]) == 0
+        pages.append((out / "report.html").read_bytes())
+    assert pages[0] == pages[1]
+    html = pages[0].decode()
+    ids = re.findall(r'<h2 id="([a-z]+)">', html)
+    assert ids == ["summary", "tables", "figures", "folds", "training", "protocol", "provenance"]
+    assert html.index('id="verdicts"') < html.index('id="fig-claims"') < html.index('id="tables"')
+    sources = re.findall(r'<img[^>]* src="([^"]+)"', html)
+    assert len(sources) >= 5 and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert not re.search(r'(src|href)="(https?:)?//', html)  # nothing fetched, no links out
+    assert "fusion_beats_single" not in html and "the best fusion approach" in html
+    assert "<b>42.0</b> ± 2.8 / 46.2" in html  # None HHA's F1: seed mean ± sd / paper
+    assert "<td>Net width (1 = VGG16)</td><td>1.0</td>" in html  # the paper's column
+    assert "<td>Data</td><td>trip_dataset</td>" in html
+    reports = tracker.client.search_runs([tracker.experiment_id], "tags.level = 'report'")
+    for report in reports:  # one per report written
+        assert "report.html" in {a.path for a in tracker.client.list_artifacts(report.info.run_id)}

@@ -8,6 +8,7 @@ import html
 import re
 import shutil
 import subprocess
+import sys
 
 import pytest
 from helpers import run_app, start_mlflow, stop_mlflow
@@ -59,3 +60,94 @@ def test_the_printed_link_opens_the_training_runs_with_the_approaches(tmp_path, 
     assert "Run Name" in page and "python -m trip_exp" in page  # the runs table, its Source
     assert "cross-validation" in page  # the dataset input with its role
     assert (tmp_path / "runs.png").stat().st_size > 20_000
+
+
+PROBE = """<script>
+window.addEventListener("load", () => {
+  const imgs = [...document.images];
+  const bad = imgs.filter((i) => !(i.complete && i.naturalWidth > 0)).length;
+  const shown = (id) => {
+    const e = document.getElementById(id);
+    return !!e && e.getBoundingClientRect().height > 0;
+  };
+  const probe = document.createElement("pre");
+  probe.id = "probe";
+  const seen = `verdicts=${shown("verdicts")} forest=${shown("fig-claims")}`;
+  probe.textContent = `images=${imgs.length} broken=${bad} ${seen}`;
+  document.body.appendChild(probe);
+});
+</script>"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (apt-get install chromium)")
+def test_the_html_report_renders_with_every_image_and_no_console_error(tmp_path, cache):
+    """The smoke runs' report.html in headless Chromium: every image loads, the verdict
+    table and the forest plot are on the page, the console shows no error."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    proc = run_app(
+        "-m",
+        "fusion=none,late_prop",
+        "modality=hha",
+        "seed=0,1",
+        "profile=smoke",
+        f"tracking.uri={uri}",
+        f"hydra.sweep.dir={tmp_path}/sweep",
+        env=cache,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = tmp_path / "report"
+    report = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "trip_exp.report",
+            "--tracking-uri",
+            uri,
+            "--profile",
+            "smoke",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert report.returncode == 0, report.stderr[-2000:]
+    page = (out / "report.html").read_text()
+    probed = tmp_path / "probed.html"
+    probed.write_text(page.replace("</body>", PROBE + "</body>"))
+    args = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--window-size=1280,2000",
+        "--virtual-time-budget=10000",
+        "--dump-dom",
+        probed.as_uri(),
+    ]
+    seen = subprocess.run(args, capture_output=True, text=True, timeout=180)
+    found = re.search(r"images=(\d+) broken=(\d+) verdicts=(\w+) forest=(\w+)", seen.stdout)
+    assert found, seen.stdout[-2000:] + seen.stderr[-2000:]
+    images, broken, verdicts, forest = found.groups()
+    assert int(images) >= 6 and broken == "0" and verdicts == forest == "true"
+    console = [line for line in seen.stderr.splitlines() if "CONSOLE" in line]
+    assert not console, console
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--window-size=1280,2400",
+            f"--screenshot={tmp_path / 'report.png'}",
+            (out / "report.html").as_uri(),
+        ],
+        capture_output=True,
+        timeout=180,
+    )
+    assert (tmp_path / "report.png").stat().st_size > 10000

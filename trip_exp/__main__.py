@@ -28,8 +28,7 @@ from .scoring.metrics import METRICS
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
-    from .tracking.provenance import redact
-    from .tracking.store import experiment_name
+    from .tracking.store import browse_lines, experiment_name
 
     if outcome.status == "SKIPPED":
         return
@@ -43,13 +42,7 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
     for fold, p in rows:
         print(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
     print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
-    # MLflow 3's UI opens in its GenAI view unless the link asks for the training runs.
-    page = f"#/experiments/{outcome.experiment_id}/runs?workflowType=machine_learning"
-    if uri.startswith("sqlite:"):
-        print(f"browse: mlflow ui --backend-store-uri {uri} --workers 1")
-        print(f"        then http://127.0.0.1:5000/{page}")
-    else:
-        print(f"browse: {redact(uri).rstrip('/')}/{page}")
+    print("\n".join(browse_lines(uri, outcome.experiment_id)))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")

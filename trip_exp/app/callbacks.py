@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
@@ -32,6 +33,7 @@ class SweepCallback(Callback):
         follow_parent()
         if not experiment_exists(uri, name):  # the usual repeat: no MLflow import needed
             ensure_experiment(uri, name)
+        self.started_ms = int(time.time() * 1000)  # runs started after it are the sweep's
         jobs = int(os.environ.get(SWEEP_JOBS, "0"))
         _PROGRESS.append(SweepProgress(Path(config.hydra.sweep.dir), jobs, STATUS_FILE))
         _PROGRESS[-1].start()
@@ -51,10 +53,26 @@ class SweepCallback(Callback):
             print("sweep: dry run, nothing ran" if config.get("dry_run") else "sweep: no job ran")
         for s in bad:
             print(f"  {s['status']}: {' '.join(s['overrides'])}: {s.get('error', '')}")
+        if statuses:
+            show_table(config, statuses, getattr(self, "started_ms", 0))
         if config.get("receipt"):
             if bad or not statuses:
                 raise SystemExit(f"sweep incomplete: no receipt written to {config.receipt}")
             write_receipt(Path(config.receipt), statuses)
+
+
+def show_table(config: DictConfig, statuses: list[dict], started_ms: int) -> None:
+    """The sweep's approaches side by side (`report.sweep`); a store that cannot be read
+    costs the table, not the sweep."""
+    from trip_exp.report.sweep import summary
+    from trip_exp.tracking.store import experiment_name, tracking_uri
+
+    ids = [s["run_id"] for s in statuses if s.get("run_id")]
+    try:
+        lines = summary(tracking_uri(config), experiment_name(config), ids, started_ms)
+    except Exception as err:  # noqa: BLE001  the jobs' results stand; only the table is lost
+        lines = [f"(no sweep table: {type(err).__name__}: {err})"]
+    print("\n".join(lines))
 
 
 def write_receipt(path: Path, statuses: list[dict]) -> None:

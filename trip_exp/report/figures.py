@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 from matplotlib.figure import Figure
 
 from trip_exp.scoring.plots import plt  # the Agg backend, chosen there
+
+from .tables import Row, trivial_values
 
 VERDICT_COLOURS = {  # Okabe-Ito: told apart by colour-blind readers too
     "supported": "#009E73",
@@ -76,4 +81,119 @@ def seeds_figure(rows, trivial_f1: float | None) -> Figure:
     ax.legend(handles=handles, fontsize=7, loc="lower right")
     ax.set_title("Table I: F1 over seeds", fontsize=10)
     fig.tight_layout()
+    return fig
+
+
+def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
+    from trip_exp.scoring import plots
+
+    table1 = [r for r in rows if r.table == "I" and r.key in curves]
+
+    def named(sel):
+        return {" ".join(r.label): curves[r.key] for r in sel}
+
+    made = []
+    specs = [
+        (
+            "fig_pr_nonfusion",
+            plots.precision_recall,
+            [r for r in table1 if r.fusion == "none"],
+            "Precision-recall, no fusion (Table I)",
+        ),
+        (
+            "fig_pr_fusion",
+            plots.precision_recall,
+            [r for r in table1 if r.fusion != "none"],
+            "Precision-recall, fusion (Table I)",
+        ),
+        (
+            "fig_iou_objdet",
+            plots.iou_vs_detection,
+            [r for r in table1 if r.fusion != "none"],
+            "Trip IoU vs trip object detection, fusion (Table I)",
+        ),
+    ]
+    floor = trivial_values([r for r in rows if r.table == "I"])
+    for name, make, sel, title in specs:
+        if not sel:
+            continue
+        extra = {}
+        if make is plots.precision_recall and floor is not None:
+            extra["trivial"] = floor["precision"] / 100
+        made += save_figure(make(named(sel), title=title, **extra), out / name)
+    return made
+
+
+def save_figure(fig, stem: Path) -> list[Path]:
+    """`stem`.png and `stem`.pdf; no creation date in the PDF: the same runs, the same bytes."""
+    from trip_exp.scoring import plots
+
+    paths = []
+    for ext in ("png", "pdf"):
+        meta = {"CreationDate": None} if ext == "pdf" else None
+        fig.savefig(stem.with_suffix(f".{ext}"), metadata=meta)
+        paths.append(stem.with_suffix(f".{ext}"))
+    plots.close(fig)
+    return paths
+
+
+def evidence_figures(verdicts, rows: list[Row], out: Path) -> list[Path]:
+    """The claims' forest plot and Table I's seeds, as PNG and PDF."""
+    made = save_figure(claims_forest(verdicts), out / "fig_claims")
+    table1 = [r for r in rows if r.table == "I" and r.ci is not None]
+    if table1:
+        floor = trivial_values(table1)
+        made += save_figure(seeds_figure(table1, floor and floor["f1"]), out / "fig_seeds")
+    return made
+
+
+def training_figures(client, rows: list[Row], out: Path) -> list[Path]:
+    fig = training_figure(client, rows)
+    return [] if fig is None else save_figure(fig, out / "fig_training")
+
+
+FOLD_COLOURS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
+
+
+def training_figure(client, rows: list[Row]) -> Figure | None:
+    """Each Table I approach's training (thin) and validation (thick) loss per fold, from the
+    first seed's fold runs; the kept snapshot (lowest validation loss) as a dot."""
+    shown = [r for r in rows if r.table == "I" and r.run is not None]
+    if not shown:
+        return None
+    cols = 4
+    rows_n = -(-len(shown) // cols)
+    fig, axes = plt.subplots(rows_n, cols, figsize=(12, 2.4 * rows_n), dpi=100, squeeze=False)
+    for ax, r in zip(axes.flat, shown, strict=False):
+        run = (r.seeds or [r.run])[0]
+        parent = f"tags.`mlflow.parentRunId` = '{run.info.run_id}'"
+        folds = client.search_runs([run.info.experiment_id], parent)
+        folds = sorted(folds, key=lambda f: f.data.tags.get("fold", ""))
+        for colour, fold in zip(FOLD_COLOURS, folds, strict=False):
+            fid = fold.info.run_id
+            train = client.get_metric_history(fid, "train_loss")
+            val = client.get_metric_history(fid, "val_loss_history")
+            if train:
+                ax.plot(
+                    [m.step for m in train],
+                    [m.value for m in train],
+                    color=colour,
+                    lw=0.5,
+                    alpha=0.45,
+                )
+            if val:
+                steps, values = [m.step for m in val], [m.value for m in val]
+                ax.plot(steps, values, color=colour, lw=1.6, label=fold.data.tags.get("fold", ""))
+                best = int(np.argmin(values))
+                ax.plot(steps[best], values[best], "o", color=colour, ms=5)
+        ax.set_title(" ".join(r.label), fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(shown) :]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.supxlabel("iteration", fontsize=9)
+    fig.supylabel("loss", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (2.4 * rows_n)))  # the legend's strip on top
     return fig

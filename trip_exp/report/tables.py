@@ -107,7 +107,6 @@ def variant(run) -> tuple:
 def fusion_defaults(fusion: str) -> tuple[dict[str, str], frozenset[str]]:
     """A fusion's registered settings as run params (`fusion.combine` -> "probabilities"), and
     the `fusion.*` keys its grid (sweeps/grid_<fusion>.yaml) sweeps."""
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from trip_exp.approaches import get
@@ -116,12 +115,25 @@ def fusion_defaults(fusion: str) -> tuple[dict[str, str], frozenset[str]]:
 
     if not (CONF_DIR / "fusion" / f"{fusion}.yaml").is_file():
         return {}, frozenset()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", [f"fusion={fusion}", f"modality={get(fusion).modalities[0]}"])
+    cfg = composed([f"fusion={fusion}", f"modality={get(fusion).modalities[0]}"])
     params = {k: v for k, v in flat_params(cfg).items() if k.startswith("fusion.")}
     grid = PROJECT_ROOT / "sweeps" / f"grid_{fusion}.yaml"
     sweep = OmegaConf.load(grid).hydra.sweeper.params if grid.is_file() else {}
     return params, frozenset(k for k in sweep if k.startswith("fusion."))
+
+
+def composed(overrides: list[str]):
+    """The experiment config for these overrides, also from inside a running Hydra app (a
+    sweep's end), where Hydra is initialised already."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from trip_exp.config import CONF_DIR
+
+    if GlobalHydra.instance().is_initialized():
+        return compose("config", overrides)
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides)
 
 
 def extra_rows(rows: list[Row], runs) -> list[Row]:

@@ -173,7 +173,7 @@ class Tracker:
 
     def log_provenance(self, run_id: str, cfg: DictConfig, overrides, provenance: dict) -> None:
         c = self.client
-        self.log_params(run_id, flat_params(cfg))
+        self.log_params(run_id, approach_params(flat_params(cfg)))
         c.log_text(run_id, redact(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
         c.log_dict(run_id, {"overrides": [redact(o) for o in overrides]}, "overrides.json")
         if provenance["git"]["diff"]:
@@ -239,6 +239,19 @@ class Tracker:
 
     def download(self, run_id: str, path: str, dst: Path) -> Path:
         return Path(self.client.download_artifacts(run_id, path, str(dst)))
+
+
+def approach_params(params: dict[str, str]) -> dict[str, str]:
+    """An approach run's params without what says nothing about it: checkpoints not set
+    (`model.weights.d: None`) and the pretraining's recipe (`profile.pretrain.*`, the
+    pretraining runs' own params; the nets' digests are tags). The full config stays in the
+    run's config.yaml."""
+    return {
+        k: v
+        for k, v in params.items()
+        if not k.startswith("profile.pretrain.")
+        and not (k.startswith("model.weights.") and v == "None")
+    }
 
 
 def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | None:

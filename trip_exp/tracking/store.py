@@ -160,9 +160,10 @@ def ensure_experiment(uri: str, name: str) -> str:
     with store_lock(uri):
         client = client_for(uri)
         exp = client.get_experiment_by_name(name)
+        tags = experiment_tags(name)
         if exp is not None:
             if exp.tags.get(EXPERIMENT_KIND) != MODEL_TRAINING:  # made by an older version
-                for key, value in EXPERIMENT_TAGS.items():
+                for key, value in tags.items():
                     client.set_experiment_tag(exp.experiment_id, key, value)
             return exp.experiment_id
         location = None
@@ -170,7 +171,7 @@ def ensure_experiment(uri: str, name: str) -> str:
             store = Path(uri.removeprefix("sqlite:///")).parent
             location = (store / "mlartifacts" / name).as_uri()
         try:
-            return client.create_experiment(name, artifact_location=location, tags=EXPERIMENT_TAGS)
+            return client.create_experiment(name, artifact_location=location, tags=tags)
         except MlflowException:  # a server store: created by another client meanwhile
             time.sleep(0.5)
             exp = client.get_experiment_by_name(name)
@@ -192,3 +193,32 @@ EXPERIMENT_TAGS = {
         "II to a `report` run."
     ),
 }
+# The pretraining's experiments (conf/pretrain.yaml: trip_exp-pretrain-<profile>, dvc.yaml:
+# dvc-pretrain-<profile>) hold one run per pretrained net, judged by validation mIoU.
+PRETRAIN_TAGS = {
+    EXPERIMENT_KIND: MODEL_TRAINING,
+    "mlflow.experiment.primaryMetric.name": "val_miou",
+    "mlflow.experiment.primaryMetric.greaterIsBetter": "true",
+    "mlflow.note.content": (
+        "The twin-pretrained FCN-32s nets (`python -m trip_exp.training.pretrain`), the CPU "
+        "stand-in for the NYUDv2 nets the paper starts every stream from: one run per "
+        "modality (rgb, hha, d), trained on rooms the twin renders to label surfaces; "
+        "`val_miou` is their validation mean IoU. The approaches fine-tune them."
+    ),
+}
+
+
+def experiment_tags(name: str) -> dict[str, str]:
+    return PRETRAIN_TAGS if "pretrain" in name.split("-") else EXPERIMENT_TAGS
+
+
+def browse_lines(uri: str, experiment_id: str) -> list[str]:
+    """How to see an experiment's runs in the MLflow UI. MLflow 3's UI opens in its GenAI
+    view unless the link asks for the training runs."""
+    page = f"#/experiments/{experiment_id}/runs?workflowType=machine_learning"
+    if uri.startswith("sqlite:"):
+        return [
+            f"browse: mlflow ui --backend-store-uri {uri} --workers 1",
+            f"        then http://127.0.0.1:5000/{page}",
+        ]
+    return [f"browse: {redact(uri).rstrip('/')}/{page}"]

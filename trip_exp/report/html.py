@@ -1,0 +1,222 @@
+"""results/report.html: one self-contained page a reviewer can read offline. The verdicts
+first, then Tables I and II with their intervals and seed spread, the paper's figures, F1 per
+test floor, the training curves, the protocol against the paper's, and the provenance of
+every number. Figures are inline PNGs, nothing is fetched, and the same runs give the same
+bytes (no clock in it)."""
+
+from __future__ import annotations
+
+import base64
+import math
+from pathlib import Path
+
+import numpy as np
+
+from trip_exp.scoring.metrics import METRICS
+
+from .tables import HEADERS, Row, trivial_values
+from .text import comparison, seed_counts
+
+TEMPLATE = Path(__file__).with_name("report.html.j2")
+FIGURES = {
+    "claims": "fig_claims.png",
+    "seeds": "fig_seeds.png",
+    "pr_nonfusion": "fig_pr_nonfusion.png",
+    "pr_fusion": "fig_pr_fusion.png",
+    "iou_objdet": "fig_iou_objdet.png",
+    "training": "fig_training.png",
+}
+# The protocol rows: what a reader compares, as the config keys a run logs. The paper's
+# column is the `paper` profile, which encodes the paper's setting (docs/facts.md).
+PROTOCOL = (
+    ("Data", ("data.name",)),
+    ("Input size (h x w)", ("data.input.height", "data.input.width")),
+    ("Net width (1 = VGG16)", ("model.width",)),
+    ("Streams start from", ("model.init",)),
+    ("Optimiser", ("optimiser.name", "optimiser.lr")),
+    ("Iterations per fold", ("train.iterations",)),
+    ("Validation every", ("train.val_every",)),
+    ("Folds", ("folds.name",)),
+    ("Grid", ("grid",)),
+)
+
+
+def data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def cell(row: Row, m: str) -> dict:
+    ours = row.ours(m)
+    return {
+        "ours": None if ours is None else f"{ours:.1f}",
+        "sd": None if row.spread(m) is None else f"{row.spread(m):.1f}",
+        "ci": None if row.ci is None else f"[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]",
+        "paper": f"{row.paper[m]:.1f}" if row.has_paper() else "–",
+        "diff": f"{ours - row.paper[m]:+.1f}" if ours is not None and row.has_paper() else "",
+    }
+
+
+def table(rows: list[Row]) -> dict:
+    floor = trivial_values(rows)
+    return {
+        "headers": HEADERS,
+        "rows": [
+            {"label": r.label, "cells": [cell(r, m) for m in METRICS], "run": r.run} for r in rows
+        ],
+        "trivial": None if floor is None else [f"{floor[m]:.1f}" for m in METRICS],
+    }
+
+
+def verdict_rows(verdicts) -> list[dict]:
+    out = []
+    for v in verdicts:
+        ours = "" if v.ours is None else f"{v.ours:+.1f}"
+        if v.claim["kind"] == "wins":
+            paper, ours = f"{v.paper:.0f} of 5", "" if v.ours is None else f"{v.ours:.0f} of 5"
+        else:
+            paper = f"{v.paper:+.1f}"
+            if v.low is not None:
+                ours += f" [{v.low:+.1f}, {v.high:+.1f}]"
+        out.append(
+            {
+                "words": v.claim["words"],
+                "comparison": comparison(v.claim),
+                "paper": paper,
+                "ours": ours,
+                "holds": f"{v.holds} of {v.seeds}" if v.seeds else "",
+                "p_better": "" if v.p_better is None else f"{v.p_better:.2f}",
+                "verdict": v.verdict,
+                "detail": v.detail if v.verdict == "withheld" else "",
+            }
+        )
+    return out
+
+
+def per_fold(rows: list[Row]) -> dict:
+    """Each Table I approach's F1 per test floor (mean over its seeds, percent)."""
+    folds = sorted(
+        {k[3:] for r in rows if r.run for k in r.run.data.metrics if k.startswith("f1.")}
+    )
+    values = []
+    for r in rows:
+        if r.run is None:
+            continue
+        runs = r.seeds or [r.run]
+        f1 = [np.mean([x.data.metrics.get(f"f1.{f}", math.nan) for x in runs]) for f in folds]
+        values.append({"label": " ".join(r.label), "f1": [100 * v for v in f1]})
+    top = max((v for row in values for v in row["f1"] if not math.isnan(v)), default=1.0)
+    for row in values:
+        row["cells"] = [
+            {"text": "" if math.isnan(v) else f"{v:.1f}", "shade": 0 if math.isnan(v) else v / top}
+            for v in row["f1"]
+        ]
+    return {"folds": folds, "rows": values}
+
+
+def protocol(rows: list[Row]) -> list[dict]:
+    """The paper profile's setting against this run's, side by side."""
+    from trip_exp.tracking.provenance import flat_params
+
+    from .tables import composed
+
+    setting = ["profile=paper", "grid=paper", "data=trip_dataset", "data.root=K2"]
+    paper = flat_params(composed(setting))
+    ours = next((r.run.data.params for r in rows if r.run is not None), {})
+    out = []
+    for label, keys in PROTOCOL:
+        theirs = " x ".join(paper.get(k, "?") for k in keys)
+        mine = " x ".join(ours.get(k, "?") for k in keys)
+        out.append({"label": label, "paper": theirs, "ours": mine, "same": theirs == mine})
+    return out
+
+
+def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
+    runs = [x for r in rows for x in (r.seeds or ([r.run] if r.run else []))]
+    tags = runs[0].data.tags if runs else {}
+    weights = sorted(
+        {
+            (k.split(".", 1)[1], v)
+            for x in runs
+            for k, v in x.data.tags.items()
+            if k.startswith("weights_digest.")
+        }
+    )
+    link = uri.rstrip("/") if uri.startswith(("http://", "https://")) else None
+    return {
+        "commit": git.get("commit", "?"),
+        "dirty": git.get("dirty", "?"),
+        "runs_commit": sorted({x.data.tags.get("mlflow.source.git.commit", "?") for x in runs}),
+        "data_digest": tags.get("data_digest", "?"),
+        "data_root": tags.get("data_root", "?"),
+        "weights": weights,
+        "cpu": environment.get("cpu", {}),
+        "python": environment.get("python", "?"),
+        "platform": environment.get("platform", "?"),
+        "packages": {
+            k: v
+            for k, v in environment.get("packages", {}).items()
+            if k in ("torch", "numpy", "mlflow", "hydra-core", "opencv-python-headless", "dvc")
+        },
+        "uri": uri if link is None else link,
+        "runs": [
+            {
+                "row": " ".join(r.label),
+                "ids": [
+                    {
+                        "id": x.info.run_id,
+                        "seed": x.data.tags.get("seed", "?"),
+                        "href": None
+                        if link is None
+                        else f"{link}/#/experiments/{x.info.experiment_id}/runs/{x.info.run_id}",
+                    }
+                    for x in (r.seeds or [r.run])
+                ],
+            }
+            for r in rows
+            if r.run is not None
+        ],
+    }
+
+
+def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
+    runs = [x for r in rows for x in (r.seeds or ([r.run] if r.run else []))]
+    tags = runs[0].data.tags if runs else {}
+    starts = [x.info.start_time for x in runs if x.info.start_time]
+    ends = [x.info.end_time for x in runs if x.info.end_time]
+    compute = sum((x.info.end_time or 0) - (x.info.start_time or 0) for x in runs) / 1000
+    params = runs[0].data.params if runs else {}
+    return {
+        "experiment": experiment,
+        "profile": tags.get("profile", "?"),
+        "data": params.get("data.name", "?"),
+        "data_digest": tags.get("data_digest", "?")[:16],
+        "seeds": seed_counts(rows),
+        "grid": params.get("grid", "?"),
+        "cpu": environment.get("cpu", {}).get("model", "?"),
+        "isa": environment.get("cpu", {}).get("isa", "?"),
+        "span_min": (max(ends) - min(starts)) / 60000 if starts and ends else None,
+        "compute_min": compute / 60,
+        "runs": len(runs),
+    }
+
+
+def render(out: Path, rows, verdicts, experiment: str, uri: str, environment: dict, git: dict):
+    """Write out/report.html from the figures already in `out` and the rows."""
+    import jinja2
+
+    template = jinja2.Template(
+        TEMPLATE.read_text(), autoescape=True, undefined=jinja2.StrictUndefined
+    )
+    figures = {k: data_uri(out / name) for k, name in FIGURES.items() if (out / name).is_file()}
+    page = template.render(
+        summary=summary(rows, experiment, environment),
+        verdicts=verdict_rows(verdicts),
+        table1=table([r for r in rows if r.table == "I"]),
+        table2=table([r for r in rows if r.table == "II"]),
+        folds=per_fold([r for r in rows if r.table == "I"]),
+        protocol=protocol(rows),
+        provenance=provenance(rows, uri, environment, git),
+        figures=figures,
+    )
+    (out / "report.html").write_text(page)
+    return out / "report.html"

@@ -1,0 +1,47 @@
+"""The end of a sweep, printed under its job counts: the approaches it ran side by side (F1 as
+the seed mean with a 95 % interval over seeds and test frames, and the everything-is-trip
+row), the runs it added beyond its own jobs (a late overlay's single-modality nets), and
+where to see them in the MLflow UI."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+from .build import add_intervals, load_runs
+from .tables import extra_rows, select, trivial_values
+
+RESAMPLES = 200  # a quick look; the report uses 1000
+
+
+def summary(uri: str, experiment: str, job_runs: list[str], started_ms: int) -> list[str]:
+    from trip_exp.tracking.store import browse_lines
+
+    client, exp, runs = load_runs(uri, experiment)
+    jobs = set(job_runs)
+    added = [r for r in runs if r.info.run_id not in jobs and r.info.start_time >= started_ms]
+    shown = [r for r in runs if r.info.run_id in jobs] + added
+    if not shown:
+        return browse_lines(uri, exp.experiment_id)
+    rows = extra_rows([], shown)  # one row per approach and setting, its seeds pooled
+    select(rows, shown)
+    with tempfile.TemporaryDirectory(prefix="trip_exp-sweep-") as tmp:
+        add_intervals(client, rows, Path(tmp), RESAMPLES)
+    lines = [f"{'approach':<34}{'table':>6}{'seeds':>6}  F1 % [95 % interval]"]
+    for table in ("I", "II"):
+        mine = [r for r in rows if r.table == table]
+        for r in mine:
+            f1 = r.ours("f1")
+            ci = f" [{r.ci['f1'][0]:.1f}, {r.ci['f1'][1]:.1f}]" if r.ci else ""
+            text = "" if f1 is None else f"{f1:.1f}{ci}"
+            lines.append(f"{' '.join(r.label):<34}{table:>6}{len(r.seeds):>6}  {text}")
+        floor = trivial_values(mine)
+        if floor is not None and not math.isnan(floor["f1"]):
+            lines.append(
+                f"{'everything-is-trip predictor':<34}{table:>6}{'':>6}  {floor['f1']:.1f}"
+            )
+    if added:
+        names = ", ".join(f"{r.info.run_name} ({r.info.run_id[:8]})" for r in added)
+        lines.append(f"added by the sweep: {names}")
+    return lines + browse_lines(uri, exp.experiment_id)
