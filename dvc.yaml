@@ -41,7 +41,7 @@ stages:
           cache: false
   pretrain:
     cmd: >-
-      python -m trip_exp.training.pretrain -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
+      python -m trip_exp.pretraining -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - requirements.lock
@@ -49,6 +49,7 @@ stages:
       - trip_exp/data
       - trip_exp/models
       - trip_exp/training
+      - trip_exp/pretraining
       - conf/pretrain.yaml
       - conf/modality
       - conf/model/fcn32s_vgg16.yaml

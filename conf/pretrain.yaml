@@ -1,10 +1,11 @@
-# python -m trip_exp.training.pretrain: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
+# python -m trip_exp.pretraining: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
 # CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
 defaults:
   - schema_pretrain
   - modality: rgb
   - model: fcn32s_vgg16
-  - optimiser: adam    # at profile.pretrain.lr, without per-layer multipliers
+  - optimiser: adam    # there for the profiles' `override /optimiser`; the pretraining's own recipe is
+                       # conf/optimiser/adam.yaml whatever this says (pretraining/pretrain.py)
   - tracking: local
   - profile: cpu
   - _self_

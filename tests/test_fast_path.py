@@ -17,8 +17,8 @@ from trip_exp.config import options
 from trip_exp.models import FCN32s, place, set_fast_path
 from trip_exp.models.margins import PAD, adjust, axis_plan
 from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
+from trip_exp.pretraining.pretrain import spec
 from trip_exp.training.loop import train
-from trip_exp.training.pretrain import spec
 
 APPROACHES = [
     (f, m)

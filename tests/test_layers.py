@@ -19,6 +19,7 @@ LAYERS = (
     ("data",),
     ("models",),
     ("training",),
+    ("pretraining",),
     ("approaches",),
     ("scoring",),
     ("tracking",),
@@ -30,8 +31,10 @@ LAYERS = (
 # (importer, imported): upward imports that are part of the design.
 ALLOWED = {
     # Pretraining is a tracked command of its own: it logs its runs and obeys signals.
-    ("training.pretrain", "tracking"),
-    ("training.pretrain", "app"),
+    ("pretraining", "tracking"),
+    ("pretraining", "app"),
+    # With `model.init=twin` a stream's start is a pretrained net made on first use.
+    ("training.start", "pretraining"),
     # The result-code definition names the approaches' modules.
     ("result_code", "approaches"),
 }

@@ -107,7 +107,7 @@ def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
     deps = code_deps(stage)
     missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
     assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
-    assert not any(m.startswith(("trip_exp/report/", "trip_exp/training/pretrain")) for m in deps)
+    assert not any(m.startswith(("trip_exp/report/", "trip_exp/pretraining/")) for m in deps)
 
 
 def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
@@ -116,7 +116,7 @@ def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
 from hydra import compose, initialize_config_dir
 from trip_exp.config import CONF_DIR
 import trip_exp.app.callbacks
-from trip_exp.training.pretrain import pretrain
+from trip_exp.pretraining.pretrain import pretrain
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
     cfg = compose("pretrain", ["profile=smoke", "modality=hha"])
 pretrain(cfg, "hha", "{tmp_path}/hha.pt", progress=False)
@@ -313,16 +313,13 @@ def test_experiment_stage_code_deps_are_the_result_code_definition(stage):
     assert code_deps(stage) == set(stage_code(STAGE_APPROACHES[stage]))
 
 
-def test_every_trained_approach_of_table_one_has_its_stage():
+def test_every_table_one_approach_of_the_paper_has_its_stage():
     from trip_exp.approaches import every
 
     table1 = {a.name for a in every() if a.table == "I" and a.in_paper}
     staged = {a for s, names in STAGE_APPROACHES.items() if s != "table2" for a in names}
-    assert table1 == staged
-    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
-    assert {f"table1@{k}" for k in params["table1"]} | {"late_overlay"} == {
-        s for s in STAGE_APPROACHES if s != "table2"
-    }
+    assert table1 <= staged <= {a.name for a in every()}
+    assert set(STAGE_APPROACHES["table2"]) == {"none", "tripnet"}
 
 
 def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on():

@@ -30,7 +30,7 @@ from trip_exp.data.dataset import (
 from trip_exp.data.twin import TwinSpec, generate
 from trip_exp.models import FCN32s
 from trip_exp.models.weights import streams
-from trip_exp.training import pretrain
+from trip_exp.pretraining import pretrain
 
 
 def composed(*overrides, config="config"):
@@ -108,7 +108,7 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
         [
             sys.executable,
             "-m",
-            "trip_exp.training.pretrain",
+            "trip_exp.pretraining.pretrain",
             "modality=hha",
             "profile=smoke",
             f"out={out}",
@@ -141,7 +141,7 @@ def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private
     )
     procs = [
         subprocess.Popen(
-            [sys.executable, "-m", "trip_exp.training.pretrain", "profile=smoke", value]
+            [sys.executable, "-m", "trip_exp.pretraining", "profile=smoke", value]
             + [f"hydra.run.dir={tmp_path}/bad{i}", f"out={tmp_path}/bad{i}.pt"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -278,17 +278,34 @@ def test_fine_tuning_from_pretrained_nets_is_deterministic(pretrained):
         assert np.array_equal(a.predictions[key], b.predictions[key])
 
 
-def test_the_pretraining_optimiser_is_read_from_conf_optimiser():
-    """conf/optimiser/adam.yaml at the profile's pretraining rate, without multipliers: a
-    change there (or on the command line) reaches the pretraining."""
+def test_the_pretraining_optimiser_is_conf_optimiser_adam_whatever_the_job_says():
+    """conf/optimiser/adam.yaml at the profile's pretraining rate, without multipliers, for
+    every profile (paper fine-tunes with SGD) and whatever a job that makes its nets on demand
+    overrides: those overrides must not reach a net the cache shares."""
     from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
 
     from trip_exp.config import CONF_DIR
-    from trip_exp.training.pretrain import _train_cfg
+    from trip_exp.pretraining.pretrain import _train_cfg, spec
 
+    expected = {
+        "name": "adam",
+        "betas": [0.9, 0.999],
+        "weight_decay": 5.0e-4,
+        "bias_lr_mult": 2,
+        "final_lr_mult": 1,
+        "first_lr_mult": 1,
+        "shared_lr_mult": 1,
+        "loss": "mean",
+    }
+    job = ["profile=cpu", "optimiser.weight_decay=0.1", "optimiser.betas=[0.5,0.5]"]
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("pretrain", ["profile=smoke", "optimiser.weight_decay=0.001"])
-    opt = _train_cfg(cfg).optimiser
-    assert opt.name == "adam" and opt.weight_decay == 0.001 and opt.lr == cfg.profile.pretrain.lr
-    assert (opt.final_lr_mult, opt.first_lr_mult, opt.shared_lr_mult) == (1, 1, 1)
-    assert opt.bias_lr_mult == 2 and list(opt.betas) == [0.9, 0.999]
+        configs = [
+            compose("pretrain", ["profile=smoke"]),
+            compose("pretrain", ["profile=paper"]),
+            compose("config", job),
+        ]
+    for cfg in configs:
+        opt = OmegaConf.to_container(_train_cfg(cfg).optimiser)
+        assert opt == expected | {"lr": cfg.profile.pretrain.lr}
+        assert spec(cfg, "hha")["optimiser"] == opt  # in the cache key

@@ -171,6 +171,8 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     exp = client.get_experiment_by_name("seeds")
     (report,) = client.search_runs([exp.experiment_id], "tags.level = 'report'")
     assert report.data.params["seeds"] == "3"
+    assert report.data.metrics["f1.none-hha"] == pytest.approx(0.44)
+    assert report.data.metrics["f1_sd.none-hha"] == pytest.approx(0.04)  # the seeds' spread
     pooled = report.data.tags["runs.none-hha"].split(",")
     assert len(pooled) == 3 and report.info.status == "FINISHED"
     logged = {a.path for a in client.list_artifacts(report.info.run_id)}

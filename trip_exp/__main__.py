@@ -60,33 +60,18 @@ def main(cfg: DictConfig) -> None:
 
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
-    from .config import check_values
+    """One job: the checks that need no store, then skip, dry-run or run it; its outcome in
+    `out` (the sweep's end reads them), a single job's failure as its exit code."""
     from .tracking.runs import already_finished
-    from .tracking.store import bound_tracking, check_store, tracking_failure, tracking_uri
+    from .tracking.store import tracking_failure, tracking_uri
 
-    overrides = status["overrides"]
     multirun = hc.mode == RunMode.MULTIRUN
     try:
-        check_config(cfg)
-        check_values(cfg)
-        check_data_set(cfg.data)  # before MLflow or torch: bad data creates nothing
-        check_store(tracking_uri(cfg))
-        bound_tracking(cfg)
+        preflight(cfg)
     except UserError as err:
-        print(f"error: {err}", file=sys.stderr)
-        out.write_text(json.dumps(status | {"status": "FAILED", "error": str(err)}))
-        if not multirun:
-            sys.exit(USER_EXIT)
-        return
+        return failed(out, status, str(err), USER_EXIT, multirun)
     if cfg.dry_run:
-        o = cfg.optimiser
-        print(
-            f"dry run: {cfg.model.name} fusion={cfg.fusion.name} modality={cfg.modality.name} "
-            f"profile={cfg.profile.name} folds={cfg.folds.name} optimiser={o.name} lr={o.lr} "
-            f"final_lr_mult={o.final_lr_mult} first_lr_mult={o.first_lr_mult} "
-            f"shared_lr_mult={o.shared_lr_mult} shared_dropout={cfg.fusion.get('shared_dropout')}"
-        )
-        return
+        return print_dry_run(cfg)
     if cfg.train.threads:
         import torch
 
@@ -96,46 +81,77 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     except Exception as err:
         if (failure := tracking_failure(err, tracking_uri(cfg))) is None:
             raise
-        print(f"error: {failure}", file=sys.stderr)
-        out.write_text(json.dumps(status | {"status": "FAILED", "error": str(failure)}))
-        if not multirun:
-            sys.exit(USER_EXIT)
-        return
+        return failed(out, status, str(failure), USER_EXIT, multirun)
     if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
         run_id, run_name = done
         print(f"{run_name}: already finished as run {run_id} (resume=false reruns it)")
         out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": run_id}))
-        return
+        return None
+    code = run_job(cfg, status)
+    out.write_text(json.dumps(status))
+    if code and not multirun:
+        sys.exit(code)
+    return None
 
+
+def preflight(cfg: DictConfig) -> None:
+    """What can be checked before MLflow or torch: bad values or data create nothing."""
+    from .config import check_values
+    from .tracking.store import bound_tracking, check_store, tracking_uri
+
+    check_config(cfg)
+    check_values(cfg)
+    check_data_set(cfg.data)
+    check_store(tracking_uri(cfg))
+    bound_tracking(cfg)
+
+
+def failed(out: Path, status: dict, message: str, code: int, multirun: bool) -> None:
+    print(f"error: {message}", file=sys.stderr)
+    out.write_text(json.dumps(status | {"status": "FAILED", "error": message}))
+    if not multirun:
+        sys.exit(code)
+
+
+def print_dry_run(cfg: DictConfig) -> None:
+    o = cfg.optimiser
+    print(
+        f"dry run: {cfg.model.name} fusion={cfg.fusion.name} modality={cfg.modality.name} "
+        f"profile={cfg.profile.name} folds={cfg.folds.name} optimiser={o.name} lr={o.lr} "
+        f"final_lr_mult={o.final_lr_mult} first_lr_mult={o.first_lr_mult} "
+        f"shared_lr_mult={o.shared_lr_mult} shared_dropout={cfg.fusion.get('shared_dropout')}"
+    )
+
+
+def run_job(cfg: DictConfig, status: dict) -> int:
+    """Run the approach; its outcome into `status`; the exit code a single job would have."""
     from .pipeline.experiment import run
+    from .tracking.store import tracking_failure, tracking_uri
 
-    code = 0
     try:
-        outcome = run(cfg, overrides)
+        outcome = run(cfg, status["overrides"])
         status |= {"status": outcome.status, "run_id": outcome.run_id}
         show_result(cfg, outcome, tracking_uri(cfg))
+        return 0
     except UserError as err:
         status |= {"status": "FAILED", "error": str(err)}
         print(f"error: {err}", file=sys.stderr)
-        code = USER_EXIT
+        return USER_EXIT
     except Exception as err:
         if (failure := tracking_failure(err, tracking_uri(cfg))) is not None:
             status |= {"status": "FAILED", "error": str(failure)}
             print(f"error: {failure}", file=sys.stderr)
-            code = USER_EXIT
-        else:  # a bug: its traceback in the run's error.txt, or here when that failed
-            status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
-            if getattr(err, "error_txt", False):
-                print(
-                    f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
-                    file=sys.stderr,
-                )
-            else:
-                traceback.print_exc()
-            code = 1
-    out.write_text(json.dumps(status))
-    if code and not multirun:
-        sys.exit(code)
+            return USER_EXIT
+        # A bug: its traceback in the run's error.txt, or here when that failed.
+        status |= {"status": "FAILED", "error": f"{type(err).__name__}: {err}"}
+        if getattr(err, "error_txt", False):
+            print(
+                f"error: {type(err).__name__}: {err} (traceback in the run's error.txt)",
+                file=sys.stderr,
+            )
+        else:
+            traceback.print_exc()
+        return 1
 
 
 def dry_run(job: list[str]) -> bool:

@@ -21,8 +21,16 @@ SHARED = (
     "trip_exp/pipeline",
     "trip_exp/approaches/__init__.py",
 )
-# The pretrained nets: FCN-32s trained on twin frames it renders itself.
-PRETRAIN = ("trip_exp/config", "trip_exp/data", "trip_exp/models", "trip_exp/training")
+# The pretrained nets: FCN-32s trained on twin rooms it renders itself. Experiments read them
+# as files (data/pretrained/*.pt), so `pretraining/` is not theirs unless they make their
+# nets on demand (`model.init=twin`; the resume key then adds this).
+PRETRAIN = (
+    "trip_exp/config",
+    "trip_exp/data",
+    "trip_exp/models",
+    "trip_exp/training",
+    "trip_exp/pretraining",
+)
 
 
 def approach_module(name: str) -> str:

@@ -7,7 +7,7 @@ name: fcn32s_vgg16
 dropout: 0.5
 # How the streams start, `model.init`, is the profile's choice (cpu and smoke: twin, paper:
 # weights): weights (the files below), twin (the twin-pretrained nets of the profile, made on
-# first use: python -m trip_exp.training.pretrain) or msra (noise, which the paper never did).
+# first use: python -m trip_exp.pretraining) or msra (noise, which the paper never did).
 # Depth streams start from the HHA net (hha: the authors' code, conv1_1 averaged over its
 # three inputs) or from a depth net (d: model.weights.d, or the twin's depth net).
 depth_from: hha

@@ -6,7 +6,7 @@ defaults:
 profile:
   name: cpu
   twin: {height: 270, width: 480, frames: [30, 32, 40, 16]}
-  # The twin-pretrained nets (python -m trip_exp.training.pretrain), the stand-in for NYUDv2's.
+  # The twin-pretrained nets (python -m trip_exp.pretraining), the stand-in for NYUDv2's.
   pretrain:
     seed: 0
     rooms: {train: 12, frames: 20, val: 3, val_frames: 10}

@@ -89,12 +89,12 @@ def write_receipt(path: Path, statuses: list[dict]) -> None:
 
 
 class StoreCallback(Callback):
-    """`python -m trip_exp.training.pretrain -m ...`: the store and the pretraining experiment
+    """`python -m trip_exp.pretraining -m ...`: the store and the pretraining experiment
     first."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        from trip_exp.pretraining.pretrain import experiment_name
         from trip_exp.tracking.store import ensure_experiment, tracking_uri
-        from trip_exp.training.pretrain import experiment_name
 
         mark_sweep_process(tracking_uri(config), experiment_name(config))
         stop_on_signals()

@@ -182,7 +182,7 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     if cfg.model.init != "twin":
         return None
     from trip_exp.data.dataset import stream_modalities
-    from trip_exp.training.pretrain import cache_path
+    from trip_exp.pretraining.pretrain import cache_path
 
     sources = {
         "hha" if m == "d" and cfg.model.depth_from == "hha" else m

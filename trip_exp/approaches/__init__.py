@@ -4,7 +4,7 @@ of Table I is its `fusion` option's module (`none`, `early`, ...); a net of its 
 TripNet, is its `model` option's. The model factory, the run names and notes, the approach
 checks, the dry run and the report's rows all read the entries, so adding an approach is its
 module and its config; the experiment stages and resume keys of the others depend on their own
-module only (`trip_exp/code.py`), so they stay up to date."""
+module only (`trip_exp/result_code.py`), so they stay up to date."""
 
 from __future__ import annotations
 
@@ -113,7 +113,7 @@ def approach_name(cfg) -> str:
 def input_channels(cfg) -> list[int]:
     """Channels of each input stream: [modality] alone, or [3 (colour), modality]."""
     channels = int(cfg.modality.channels)
-    return [channels] if cfg.fusion.name == "none" else [3, channels]
+    return [channels] if of(cfg).streams == 1 else [3, channels]
 
 
 def build_model(cfg):

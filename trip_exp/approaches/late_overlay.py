@@ -36,10 +36,10 @@ def overlay(colour, other, depth_valid, combine: str = "probabilities"):
 
 
 class LateOverlay(TwoStream):
-    takes_depth_valid = True  # a third input: where depth was recorded
-
     """The two single-modality nets late overlay combines. They are trained separately (as the
     `fusion=none` runs); this module exists so the approach has a model to describe and run."""
+
+    takes_depth_valid = True  # a third input: where depth was recorded
 
     def __init__(
         self, modality: str, channels: int, width=1.0, dropout=0.5, combine="probabilities"

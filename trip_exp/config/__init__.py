@@ -215,12 +215,12 @@ def check_values(cfg) -> None:
     device = str(cfg.train.device)
     if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", device):
         raise ConfigError(f"train.device must be auto, cpu, cuda or cuda:<n>, not {device!r}")
-    if cfg.fusion.name == "mid":
+    if "shared_dropout" in cfg.fusion:  # mid fusion's new layers
         _number(cfg, "fusion.shared_dropout", 0, 0.99)
 
 
 def check_pretrain_values(cfg) -> None:
-    """`check_values` for `python -m trip_exp.training.pretrain`: its net, frames and recipe."""
+    """`check_values` for `python -m trip_exp.pretraining`: its net, frames and recipe."""
     for key in ("profile.pretrain.iterations", "profile.pretrain.val_every"):
         _number(cfg, key, 1, integer=True)
     check_net_values(cfg)

@@ -8,7 +8,7 @@ Two normalisations (`data.normalise`, set by the profile):
   mean; d: log(depth in mm) minus 7.844. The three modalities then differ in scale by ~100x.
 - ``unit``: the same, each modality divided by its spread (`SPREAD`) so every network input
   has a standard deviation of about 1; what the twin-pretrained nets of the cpu and smoke
-  profiles (`trip_exp.training.pretrain`) are trained and fine-tuned on.
+  profiles (`trip_exp.pretraining.pretrain`) are trained and fine-tuned on.
 Missing depth is 0 (the mean) in both. Labels are kept at full size for scoring.
 """
 

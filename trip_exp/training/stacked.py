@@ -114,6 +114,19 @@ def _losses(forward, samples, reductions, device, amp) -> torch.Tensor:
     )
 
 
+def _step(losses: torch.Tensor, optimisers, it: int) -> list[float]:
+    """One optimiser step of every net from the sum of their losses; the K loss values."""
+    values = losses.detach().tolist()
+    for v in values:
+        _check(v, it, "training")
+    for o in optimisers:
+        o.zero_grad(set_to_none=True)
+    losses.sum().backward()
+    for o in optimisers:
+        o.step()
+    return values
+
+
 def train_stacked(
     models: Sequence[nn.Module],
     train_sets: Sequence[Sequence[Sample]],
@@ -149,14 +162,7 @@ def train_stacked(
     bar = progress_bar(range(1, iterations + 1), desc=f"{desc} x{k}", show=progress, leave=False)
     for it in bar:
         losses = _losses(forward, [next(order) for order in orders], reductions, device, amp)
-        values = losses.detach().tolist()
-        for v in values:
-            _check(v, it, "training")
-        for o in optimisers:
-            o.zero_grad(set_to_none=True)
-        losses.sum().backward()
-        for o in optimisers:
-            o.step()
+        values = _step(losses, optimisers, it)
         for j in range(k):
             results[j].train_history.append((it, values[j]))
         if it % val_every == 0 or it == iterations:

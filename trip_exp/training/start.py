@@ -13,7 +13,7 @@ def start_weights(cfg: DictConfig) -> dict:
     `model.weights` (weights), the profile's twin-pretrained nets, made on first use (twin),
     or none (msra)."""
     init = cfg.model.get("init", "weights")
-    if cfg.model.name == "tripnet":  # AlexNet regions: no FCN checkpoint fits it
+    if cfg.model.name != "fcn32s_vgg16":  # FCN-32s checkpoints fit FCN-32s streams only
         return {}
     if init not in INITS:
         raise ValueError(f"model.init must be one of {', '.join(INITS)}, not {init!r}")
@@ -26,7 +26,7 @@ def start_weights(cfg: DictConfig) -> dict:
     if init == "msra":
         return {}
     if init == "twin":
-        from .pretrain import ensure
+        from trip_exp.pretraining.pretrain import ensure
 
         return ensure(cfg)
     return dict(cfg.model.weights or {})

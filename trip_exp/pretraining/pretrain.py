@@ -10,7 +10,7 @@ dict with Caffe layer names, which `model.weights.*` reads like a converted `.ca
 a JSON record beside it. Every pretraining is an MLflow run (experiment
 `trip_exp-pretrain-<profile>`).
 
-    python -m trip_exp.training.pretrain modality=rgb|hha [profile=cpu] [out=PATH]
+    python -m trip_exp.pretraining modality=rgb|hha [profile=cpu] [out=PATH]
 
 `model.init=twin` (the cpu and smoke profiles' default) makes or reuses these nets on demand,
 cached under `data/cache/pretrained/` by every parameter they depend on.
@@ -53,6 +53,7 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "version": PRETRAIN_VERSION,
         "modality": modality,
         "pretrain": OmegaConf.to_container(p.pretrain, resolve=True),
+        "optimiser": optimiser_recipe(float(p.pretrain.lr)),
         "render": [int(p.twin.height), int(p.twin.width)],
         "input": [int(cfg.data.input.height), int(cfg.data.input.width)],
         "normalise": str(cfg.data.normalise),
@@ -81,15 +82,26 @@ def cache_path(cfg: DictConfig, modality: str) -> Path:
 # --- training ------------------------------------------------------------------------------------
 
 
-def _train_cfg(cfg: DictConfig) -> DictConfig:
-    """The `train()` settings of a pretraining: the composed optimiser (conf/optimiser, Adam
-    by conf/pretrain.yaml) at the profile's pretraining rate, with no per-layer multipliers:
-    a pretrained net has no new layers."""
-    p = cfg.profile.pretrain
-    optimiser = OmegaConf.to_container(cfg.optimiser, resolve=True)
-    optimiser.update(lr=float(p.lr), final_lr_mult=1, first_lr_mult=1, shared_lr_mult=1)
+# A net pretrained from noise learns with Adam (Caffe's tiny SGD rates assume a pretrained
+# start), whatever optimiser the profile fine-tunes with and whatever a job overrides.
+OPTIMISER = CONF_DIR / "optimiser" / "adam.yaml"
+
+
+def optimiser_recipe(lr: float) -> dict:
+    """conf/optimiser/adam.yaml at the pretraining rate, with no per-layer multipliers: a
+    pretrained net has no new layers."""
+    node = OmegaConf.load(OPTIMISER)
+    node.pop("defaults", None)  # its schema: Hydra's business
+    recipe = OmegaConf.to_container(node, resolve=True)
     for key in ("lrs", "lr_choice"):  # the fine-tuning grid's rates, not this one
-        optimiser.pop(key, None)
+        recipe.pop(key)
+    return recipe | {"lr": lr, "final_lr_mult": 1, "first_lr_mult": 1, "shared_lr_mult": 1}
+
+
+def _train_cfg(cfg: DictConfig) -> DictConfig:
+    """The `train()` settings of a pretraining."""
+    p = cfg.profile.pretrain
+    optimiser = optimiser_recipe(float(p.lr))
     return OmegaConf.create(
         {
             "train": {
@@ -107,7 +119,7 @@ def _train_cfg(cfg: DictConfig) -> DictConfig:
 
 def mean_iou(model, samples: list[Sample], train_cfg: DictConfig) -> tuple[float, list[float]]:
     """Mean over the classes present of the IoU on the validation rooms (at the input size)."""
-    from .loop import forward, resolve_device
+    from trip_exp.training.loop import forward, resolve_device
 
     n = len(CLASSES)
     confusion = np.zeros((n, n), np.int64)
@@ -175,7 +187,7 @@ def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
         "seed": str(int(cfg.profile.pretrain.seed)),
         "mlflow.source.git.commit": git["commit"],
         "mlflow.source.git.dirty": git["dirty"],
-        "mlflow.source.name": "python -m trip_exp.training.pretrain",
+        "mlflow.source.name": "python -m trip_exp.pretraining",
         "mlflow.source.type": "LOCAL",
         "mlflow.note.content": f"The twin-pretrained {modality} FCN-32s of the "
         f"{cfg.profile.name} profile: the CPU stand-in for the NYUDv2 nets the paper starts from.",
@@ -187,8 +199,7 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     from trip_exp.tracking.provenance import flat_params, git_state
     from trip_exp.tracking.runs import Tracker
     from trip_exp.tracking.store import tracking_uri
-
-    from .loop import train
+    from trip_exp.training.loop import train
 
     check(cfg, modality)
     s, seed = spec(cfg, modality), int(cfg.profile.pretrain.seed)
