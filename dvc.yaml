@@ -208,6 +208,10 @@ stages:
       - trip_exp/report  # tables, evidence, figures, the paper's values and claims
       - trip_exp/scoring  # the metrics and the curve figures
       - trip_exp/approaches  # the rows' labels
+      - trip_exp/config  # composes the fusions' defaults (row identity) and the paper profile
+      - conf  # ... from these: report.html's protocol section, the rows' settings
+      - sweeps  # which fusion settings are grid points, not rows
+      - trip_exp/tracking/provenance.py  # the params it compares
       - trip_exp/tracking/environment.py  # environment.json
       - results/runs/none.json
       - results/runs/early.json

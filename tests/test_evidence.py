@@ -248,3 +248,23 @@ def test_seeds_pool_into_the_interval(data):
     f1 = [100 * evidence.points(x, evidence.identity(x))["f1"][0] for x in (a, b)]
     assert both[0] <= min(f1) and both[1] >= max(f1)  # spans both seeds' values
     assert both[1] - both[0] > max(hi - lo for lo, hi in alone)  # wider than either alone
+
+
+def test_another_row_leaves_every_other_rows_interval_alone(data):
+    """Each approach draws its seeds from a stream named by its key, not by its place in the
+    table: an exploratory run's row must not move the paper rows' intervals or verdicts."""
+    truth, probs = data
+    rng = np.random.default_rng(4)
+    seeds = {
+        key: [
+            folds_of(truth, {k: predictions(rng, fr, skill) for k, fr in truth.items()})
+            for _ in range(3)
+        ]
+        for key, skill in (("none-hha", 0.6), ("none-rgb", 0.35))
+    }
+    extra = [folds_of(truth, probs[0.4])] * 3
+    alone = evidence.table_values(seeds, resamples=50)
+    more = evidence.table_values(seeds | {"late_overlay-hha.combine_max": extra}, resamples=50)
+    for key in seeds:
+        for m in METRICS:
+            assert np.array_equal(alone.resampled[key][m], more.resampled[key][m]), (key, m)

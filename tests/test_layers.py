@@ -48,20 +48,15 @@ def layer_of(module: str) -> int:
     raise AssertionError(f"trip_exp.{module} is in no layer of tests/test_layers.py")
 
 
-def imports(path: Path) -> set[str]:
+def imports(path: Path, package: Path = PACKAGE) -> set[str]:
     """The trip_exp modules a file imports, relative ones resolved, as `a.b` below trip_exp."""
-    module = ".".join(path.relative_to(PACKAGE).with_suffix("").parts)
-    package = module.rsplit(".", 1)[0] if path.name != "__init__.py" else module
-    package = (
-        ""
-        if package in ("__init__",) or "." not in module and path.name != "__init__.py"
-        else package
-    )
+    parts = path.relative_to(package).with_suffix("").parts
+    package_name = ".".join(parts[:-1])  # where a relative import starts from
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
             if node.level:
-                base = package.split(".") if package else []
+                base = package_name.split(".") if package_name else []
                 base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
                 target = ".".join([*base, node.module] if node.module else base)
             elif node.module and node.module.startswith("trip_exp"):
@@ -77,11 +72,11 @@ def imports(path: Path) -> set[str]:
     return {f for f in found if f}
 
 
-def violations(files) -> list[str]:
+def violations(files, package: Path = PACKAGE) -> list[str]:
     bad = []
     for path in files:
-        mine = ".".join(path.relative_to(PACKAGE).with_suffix("").parts).removesuffix(".__init__")
-        for target in imports(path):
+        mine = ".".join(path.relative_to(package).with_suffix("").parts).removesuffix(".__init__")
+        for target in imports(path, package):
             if layer_of(target) > layer_of(mine) and not any(
                 (mine.startswith(a), target.startswith(b)) == (True, True) for a, b in ALLOWED
             ):
@@ -93,13 +88,13 @@ def test_every_module_imports_only_its_layer_or_lower():
     assert violations(sorted(PACKAGE.rglob("*.py"))) == []
 
 
-def test_an_upward_import_is_caught(tmp_path, monkeypatch):
-    bad = PACKAGE / "data" / "_layer_probe.py"
-    bad.write_text("from trip_exp.report.build import main\n")
-    try:
-        assert violations([bad]) == ["trip_exp.data._layer_probe imports trip_exp.report.build"]
-    finally:
-        bad.unlink()
+def test_an_upward_import_is_caught(tmp_path):
+    """A data module importing the report (in a copy of the layout, not the source tree)."""
+    bad = tmp_path / "trip_exp" / "data" / "_layer_probe.py"
+    bad.parent.mkdir(parents=True)
+    bad.write_text("from trip_exp.report.build import main\nfrom ..config import CONF_DIR\n")
+    found = violations([bad], tmp_path / "trip_exp")
+    assert found == ["trip_exp.data._layer_probe imports trip_exp.report.build"]
 
 
 @pytest.mark.parametrize(

@@ -330,19 +330,16 @@ def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on(
     assert {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")} == set(PRETRAIN)
 
 
-def test_a_new_approach_leaves_the_other_approaches_keys_alone(tmp_path, monkeypatch):
-    """Adding an approach module changes no other approach's result code, so their resume
-    keys and dvc stages stay as they were."""
-    from trip_exp import approaches
+def test_an_approach_depends_on_no_other_approach_module_but_its_sources():
+    """So adding an approach (a module in trip_exp/approaches/) changes no other approach's
+    stage deps or resume key: each names the registry, its own module and the modules of the
+    approaches whose nets it combines, never the folder."""
+    from trip_exp.approaches import get, names
     from trip_exp.result_code import approach_code
-    from trip_exp.tracking.provenance import code_fingerprint
 
-    before = {n: code_fingerprint(approach_code(n)) for n in approaches.names()}
-    new = PROJECT_ROOT / "trip_exp" / "approaches" / "late_max_probe.py"
-    new.write_text((PROJECT_ROOT / "trip_exp/approaches/late_overlay.py").read_text())
-    try:
-        after = {n: code_fingerprint(approach_code(n)) for n in before}
-        assert "late_max_probe" in approaches.names()
-    finally:
-        new.unlink()
-    assert after == before
+    for name in names():
+        approach = get(name)
+        sources = approach.sources(approach.modalities[0]).values() if approach.sources else []
+        expected = {"__init__.py", f"{name}.py"} | {f"{fusion}.py" for fusion, _ in sources}
+        mine = {p for p in approach_code(name) if p.startswith("trip_exp/approaches")}
+        assert mine == {f"trip_exp/approaches/{f}" for f in expected}, name

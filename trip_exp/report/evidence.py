@@ -24,6 +24,7 @@ improvement P(A > B) over all pairs of A's and B's seeds (ties count half).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -295,13 +296,19 @@ class TableValues:
     learned: dict
 
 
+def stream_of(key: str) -> int:
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:4], "little")
+
+
 def table_values(
     have: dict[str, list[Folds]], resamples: int = RESAMPLES, seed: int = 0
 ) -> TableValues:
     check_paired(have)
     any_folds = next(iter(have.values()))[0]
     w, one = draws(any_folds, resamples, seed), identity(any_folds)
-    res = {k: _percent(two_level_points(have[k], w, (seed, i))) for i, k in enumerate(sorted(have))}
+    # Each approach draws its seeds from its own stream, named by its key: another row in the
+    # table (an exploratory run) leaves every other row's interval as it was.
+    res = {k: _percent(two_level_points(have[k], w, (seed, stream_of(k)))) for k in sorted(have)}
     per_seed = {
         k: [{m: float(100 * v[0]) for m, v in points(x, one).items()} for x in f]
         for k, f in have.items()

@@ -166,7 +166,9 @@ def training_figure(client, rows: list[Row]) -> Figure | None:
     fig, axes = plt.subplots(rows_n, cols, figsize=(12, 2.4 * rows_n), dpi=100, squeeze=False)
     for ax, r in zip(axes.flat, shown, strict=False):
         run = (r.seeds or [r.run])[0]
-        parent = f"tags.`mlflow.parentRunId` = '{run.info.run_id}'"
+        parent = (
+            f"tags.`mlflow.parentRunId` = '{run.info.run_id}' and attributes.status = 'FINISHED'"
+        )
         folds = client.search_runs([run.info.experiment_id], parent)
         folds = sorted(folds, key=lambda f: f.data.tags.get("fold", ""))
         for colour, fold in zip(FOLD_COLOURS, folds, strict=False):

@@ -76,7 +76,7 @@ def _log_report(client, rid: str, verdicts, tmp: Path, rows: list[Row]) -> None:
     # The headline numbers, findable in the runs table: each row's F1 (seed mean, a fraction
     # like every run's metrics).
     headline = {f"f1.{r.key}": r.ours("f1") / 100 for r in rows if r.ours("f1") is not None}
-    headline |= {f"f1_sd.{r.key}": r.spread("f1") / 100 for r in rows if r.spread("f1")}
+    headline |= {f"f1_sd.{r.key}": r.spread("f1") / 100 for r in rows if r.spread("f1") is not None}
     for key, value in headline.items():
         client.log_metric(rid, key, value)
 

@@ -157,13 +157,21 @@ NOT_A_POINT = (
     "train.threads",
     "train.device",
     "data.cache_dir",
+    "profile.pretrain.",  # the pretraining's recipe: the starting nets' digests stand for it
 )
 
 
 def grid_point(run) -> tuple:
-    return tuple(
-        sorted((k, v) for k, v in run.data.params.items() if not k.startswith(NOT_A_POINT))
-    )
+    """What makes a run another point: its params (less those above, and those an older run
+    logged that carry nothing: the pretraining's recipe, unset checkpoints) and the digests of
+    the nets its streams started from."""
+    params = {
+        k: v
+        for k, v in run.data.params.items()
+        if not k.startswith(NOT_A_POINT) and not (k.startswith("model.weights.") and v == "None")
+    }
+    digests = {k: v for k, v in run.data.tags.items() if k.startswith("weights_digest.")}
+    return tuple(sorted((params | digests).items()))
 
 
 def select(rows: list[Row], runs) -> None:
