@@ -63,8 +63,9 @@ def imports(path: Path, package: Path = PACKAGE) -> set[str]:
                 target = node.module.removeprefix("trip_exp").lstrip(".")
             else:
                 continue
-            names = [f"{target}.{a.name}".lstrip(".") for a in node.names]
-            found |= {target} if target else set(names)
+            # `from pkg import mod` imports pkg.mod; `from mod import name`, mod (module_graph
+            # walks up to the module); the layer is the top-level name either way.
+            found |= {f"{target}.{a.name}".lstrip(".") for a in node.names}
         elif isinstance(node, ast.Import):
             for a in node.names:
                 if a.name.startswith("trip_exp."):
@@ -94,7 +95,7 @@ def test_an_upward_import_is_caught(tmp_path):
     bad.parent.mkdir(parents=True)
     bad.write_text("from trip_exp.report.build import main\nfrom ..config import CONF_DIR\n")
     found = violations([bad], tmp_path / "trip_exp")
-    assert found == ["trip_exp.data._layer_probe imports trip_exp.report.build"]
+    assert found == ["trip_exp.data._layer_probe imports trip_exp.report.build.main"]
 
 
 @pytest.mark.parametrize(
@@ -102,3 +103,61 @@ def test_an_upward_import_is_caught(tmp_path):
 )
 def test_every_subpackage_has_a_layer(top):
     layer_of(top)
+
+
+def module_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (a package import is its __init__)."""
+    files = {
+        ".".join(p.relative_to(PACKAGE).with_suffix("").parts).removesuffix(".__init__"): p
+        for p in PACKAGE.rglob("*.py")
+    }
+    graph = {}
+    for name, path in files.items():
+        targets = set()
+        for target in imports(path):
+            while target and target not in files:  # `from pkg.mod import name`: pkg.mod
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+# The one cycle left, all of it lazy imports: a stream made on demand from a twin-pretrained
+# net (`model.init=twin`: approaches.build_model -> training.start -> pretraining, which logs
+# its run through tracking, whose resume key asks the registry). It goes when the pipeline
+# makes the nets before building the model; that moves result code, so it waits for the
+# next results rerun.
+KNOWN_CYCLE = ("training.start", "pretraining.pretrain")
+
+
+def test_no_module_imports_itself_through_others():
+    graph, cycles = module_graph(), []
+    graph[KNOWN_CYCLE[0]].discard(KNOWN_CYCLE[1])
+
+    def visit(node, path, seen):
+        for nxt in graph.get(node, ()):
+            if nxt == path[0]:
+                cycles.append(" -> ".join([*path, nxt]))
+            elif nxt not in seen and len(path) < 12:
+                seen.add(nxt)
+                visit(nxt, [*path, nxt], seen)
+
+    for start in graph:
+        visit(start, [start], {start})
+    assert not cycles, cycles[:5]
+
+
+def test_modules_and_functions_stay_short():
+    """At most 400 lines a module and 60 a function (its `def` to its last line)."""
+    long = []
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text()
+        if len(text.splitlines()) > 400:
+            long.append(f"{path.relative_to(PACKAGE)}: {len(text.splitlines())} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > 60:
+                    long.append(f"{path.relative_to(PACKAGE)}::{node.name}: {lines} lines")
+    assert not long, long

@@ -308,9 +308,12 @@ def code_deps(stage: str) -> set[str]:
 def test_experiment_stage_code_deps_are_the_result_code_definition(stage):
     """dvc.yaml's code deps, the resume key's fingerprint and the pretrained-net key follow
     one definition (`trip_exp/result_code.py`)."""
+    from trip_exp.approaches import get
     from trip_exp.result_code import stage_code
+    from trip_exp.tracking.provenance import sources_of
 
-    assert code_deps(stage) == set(stage_code(STAGE_APPROACHES[stage]))
+    names = STAGE_APPROACHES[stage]
+    assert code_deps(stage) == set(stage_code({n: sources_of(get(n)) for n in names}))
 
 
 def test_every_table_one_approach_of_the_paper_has_its_stage():
@@ -336,10 +339,11 @@ def test_an_approach_depends_on_no_other_approach_module_but_its_sources():
     approaches whose nets it combines, never the folder."""
     from trip_exp.approaches import get, names
     from trip_exp.result_code import approach_code
+    from trip_exp.tracking.provenance import sources_of
 
     for name in names():
         approach = get(name)
         sources = approach.sources(approach.modalities[0]).values() if approach.sources else []
         expected = {"__init__.py", f"{name}.py"} | {f"{fusion}.py" for fusion, _ in sources}
-        mine = {p for p in approach_code(name) if p.startswith("trip_exp/approaches")}
+        mine = {p for p in approach_code(name, sources_of(approach)) if "approaches" in p}
         assert mine == {f"trip_exp/approaches/{f}" for f in expected}, name

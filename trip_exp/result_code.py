@@ -37,19 +37,13 @@ def approach_module(name: str) -> str:
     return f"trip_exp/approaches/{name}.py"
 
 
-def approach_code(name: str, modality: str | None = None) -> tuple[str, ...]:
+def approach_code(name: str, sources: tuple[str, ...] = ()) -> tuple[str, ...]:
     """An approach's result code: the shared code, its module, and the modules of the
-    approaches whose nets it combines (late overlay: `none`'s)."""
-    from trip_exp.approaches import get
-
-    approach = get(name)
-    own = [approach_module(name)]
-    if approach.sources is not None:
-        sources = approach.sources(modality or approach.modalities[0]).values()
-        own += [approach_module(fusion) for fusion, _ in sources]
+    approaches whose nets it combines (`sources`; late overlay's: `none`)."""
+    own = [approach_module(name)] + [approach_module(s) for s in sources]
     return SHARED + tuple(dict.fromkeys(own))
 
 
-def stage_code(names: list[str]) -> list[str]:
-    """The code deps of an experiment stage that runs these approaches."""
-    return sorted({path for name in names for path in approach_code(name)})
+def stage_code(approaches: dict[str, tuple[str, ...]]) -> list[str]:
+    """The code deps of an experiment stage that runs these approaches ({name: sources})."""
+    return sorted({path for n, s in approaches.items() for path in approach_code(n, s)})

@@ -48,6 +48,23 @@ def config_hash(cfg: DictConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def sources_of(approach) -> tuple[str, ...]:
+    """The approaches whose nets a combining approach reads (late overlay: `none`)."""
+    if approach.sources is None:
+        return ()
+    pairs = approach.sources(approach.modalities[0]).values()
+    return tuple(dict.fromkeys(fusion for fusion, _ in pairs))
+
+
+def result_files(cfg: DictConfig) -> tuple[str, ...]:
+    """The result code of the config's approach (`result_code.approach_code`)."""
+    from trip_exp.approaches import of
+    from trip_exp.result_code import approach_code
+
+    approach = of(cfg)
+    return approach_code(approach.name, sources_of(approach))
+
+
 def code_fingerprint(paths: tuple[str, ...]) -> str:
     """sha256 over the named source files (folders: their .py files), 16 hex digits."""
     base = Path(__file__).resolve().parents[2]
@@ -65,8 +82,7 @@ def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
     every input folder), code (the approach's `result_code.approach_code`, and the
     pretraining code when its nets are pretrained on demand) and starting weights (their
     content digest)."""
-    from trip_exp.approaches import of
-    from trip_exp.result_code import PRETRAIN, approach_code
+    from trip_exp.result_code import PRETRAIN
 
     init = cfg.model.get("init")
     weights = {}
@@ -74,7 +90,7 @@ def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
         for source, path in (cfg.model.get("weights") or {}).items():
             if path and Path(path).is_file():
                 weights[source] = file_digest(Path(path))
-    code = approach_code(of(cfg).name, cfg.modality.name)
+    code = result_files(cfg)
     if init == "twin":
         code = tuple(dict.fromkeys(code + PRETRAIN))
     parts = {
@@ -203,8 +219,7 @@ def provenance_tags(
     cfg: DictConfig, roots: list[Path], git: dict, chash: str, key: str
 ) -> dict[str, str]:
     """`roots`: the data set, then any folder of derived inputs (`input_roots`)."""
-    from trip_exp.approaches import approach_name, of
-    from trip_exp.result_code import approach_code
+    from trip_exp.approaches import approach_name
 
     digests = [data_digest(r) for r in roots]
     digest = (
@@ -213,7 +228,7 @@ def provenance_tags(
     tags = {
         "config_hash": chash,
         "resume_key": key,
-        "code_fingerprint": code_fingerprint(approach_code(of(cfg).name, cfg.modality.name)),
+        "code_fingerprint": code_fingerprint(result_files(cfg)),
         "mlflow.source.git.commit": git["commit"],
         "mlflow.source.git.dirty": git["dirty"],
         "mlflow.source.name": "python -m trip_exp",
