@@ -35,8 +35,6 @@ ALLOWED = {
     ("pretraining", "app"),
     # With `model.init=twin` a stream's start is a pretrained net made on first use.
     ("training.start", "pretraining"),
-    # The result-code definition names the approaches' modules.
-    ("result_code", "approaches"),
 }
 
 
