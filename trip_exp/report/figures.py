@@ -190,6 +190,17 @@ def training_figure(client, rows: list[Row]) -> Figure | None:
                 ax.plot(steps[best], values[best], "o", color=colour, ms=5)
         ax.set_title(" ".join(r.label), fontsize=9)
         ax.tick_params(labelsize=7)
+        if not ax.lines:  # a combining approach: its nets' curves are their own rows'
+            ax.axis("off")
+            ax.text(
+                0.5,
+                0.5,
+                "trains nothing:\ncombines other rows' nets",
+                ha="center",
+                va="center",
+                fontsize=8,
+                transform=ax.transAxes,
+            )
     for ax in list(axes.flat)[len(shown) :]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
