@@ -21,12 +21,12 @@ from omegaconf import DictConfig
 # job alone (the others there come from the store's own runs, or show no estimate).
 MEASURED = {
     "cpu": {
-        "none": 0.032,
+        "none": 0.031,
         "early": 0.031,
-        "mid": 0.045,
-        "late_prop": 0.065,
-        "tripnet": 0.55,
-        "pretrain": 0.025,
+        "mid": 0.051,
+        "late_prop": 0.067,
+        "tripnet": 0.60,
+        "pretrain": 0.030,
     },
     "smoke": {"none": 0.019},
 }

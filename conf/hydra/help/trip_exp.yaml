@@ -11,8 +11,10 @@ footer: |
   == Profiles (profile=...) ==
     smoke  seconds per job, for tests (tiny nets, a 60 x 96 twin)
     cpu    the default: small nets pretrained on the synthetic twin first; Tables I and II
-           in about 20 min on a 2-core laptop CPU (`dvc repro`, 2 jobs side by side), a single
-           approach a few minutes; `dry_run=true` estimates a command from the runs you made
+           at 3 seeds in about 46 min on a 2-core CPU (`dvc repro`, 2 jobs side by side); one
+           approach 1-3 min once its nets are pretrained (dvc's data/pretrained, or a warm
+           cache), 4-6 min on a fresh cache (it pretrains its two nets first, ~1.5 min each);
+           `dry_run=true` estimates a command from the runs you made
     paper  the paper's setting: 540 x 960, VGG16 at width 1, Caffe SGD; needs a GPU and the
            NYUDv2 weights (model.weights.rgb=... model.weights.hha=...); not measured here
 
