@@ -8,7 +8,7 @@
 #   scripts/mlflow_server.sh status | stop
 #
 # Settings (environment): TRIP_EXP_SERVER_DIR (/tmp/trip_exp-mlflow), MLFLOW_HOST
-# (127.0.0.1; see the README before binding another address), MLFLOW_PORT (5000), PG_PORT
+# (127.0.0.1; see docs/cluster.md, "What to expose", before binding another address), MLFLOW_PORT (5000), PG_PORT
 # (5433), MLFLOW_WORKERS (4), MLFLOW_AUTH (1: basic-auth; 0: no login, for a machine of one),
 # MLFLOW_AUTH_CACHE_S (60: how long a worker trusts a checked login; 0: check every request).
 # MLFLOW_DEFAULT_PERMISSION (EDIT: every user may log runs to every experiment, as a lab

@@ -409,7 +409,7 @@ runpy.run_module("trip_exp", run_name="__main__")
 
 @pytest.mark.parametrize(
     "store",
-    ["writable", pytest.param("store-full-too", marks=pytest.mark.slow)],  # 8 s each
+    [pytest.param(s, marks=pytest.mark.slow) for s in ("writable", "store-full-too")],  # 8 s each
 )
 def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, cache, store):
     """Artifacts cannot be written: the runs end FAILED. When the store cannot take the end

@@ -142,7 +142,10 @@ def test_dropout_drops_the_same_units_on_every_path_and_layout():
         torch.testing.assert_close(out, outs[0], rtol=1e-4, atol=1e-4 * float(outs[0].abs().max()))
 
 
-@pytest.mark.parametrize(("fusion", "modality"), [("none", "rgb"), ("mid", "hha")])
+@pytest.mark.parametrize(
+    ("fusion", "modality"),
+    [("none", "rgb"), pytest.param("mid", "hha", marks=pytest.mark.slow)],  # mid: 15 s
+)
 def test_fast_path_trains_to_the_plain_losses(fusion, modality):
     """With dropout on, as every profile trains: the plain loop as before issue 17 (NCHW),
     channels-last, and the fast path give the same 20 losses to float tolerance."""
@@ -221,6 +224,7 @@ def record_dtype(seen, amp, module, inputs, output):
     seen.append((amp, output.dtype))
 
 
+@pytest.mark.slow  # 9 s; bf16 is not the default
 def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
     """`train.amp=true` on CPU: bf16 autocast reaches the convolutions, the losses stay near
     fp32's (other rounding, same net), and a pretrained net made so is cached apart."""

@@ -64,7 +64,11 @@ def config(fusion: str, modality: str, channels: int, lr: float, optimiser: str,
 
 @pytest.mark.parametrize(
     ("fusion", "modality", "optimiser"),
-    [("none", "rgb", "adam"), ("mid", "hha", "sgd_caffe"), ("late_prop", "d", "adam")],
+    [
+        ("none", "rgb", "adam"),
+        ("mid", "hha", "sgd_caffe"),
+        pytest.param("late_prop", "d", "adam", marks=pytest.mark.slow),  # 7 s; two above in CI
+    ],
 )
 def test_k_nets_together_give_the_losses_of_k_nets_one_by_one(fusion, modality, optimiser):
     channels = {"rgb": 3, "d": 1, "hha": 3}[modality]

@@ -41,7 +41,11 @@ def show(jobs: list[list[str]]) -> None:
     unknown = False
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         configs = [(job, compose("config", overrides=job)) for job in jobs]
-    planned: set[str] = set()  # implied runs shared by several jobs are counted once
+    from trip_exp.tracking.provenance import config_hash
+
+    # A run one job implies (late overlay's single-modality nets) and another job of the sweep
+    # runs, or several jobs imply, is counted once: by config hash.
+    planned: set[str] = {config_hash(cfg) for _, cfg in configs}
     for job, cfg in configs:
         lines, seconds, verdict = job_plan(cfg, planned)
         counts[verdict] += 1
@@ -79,12 +83,14 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
         sources = approach.sources(cfg.modality.name).values()
         runs = ", ".join(f"fusion={f} modality={m}" for f, m in sources)
         lines.append(f"{name}: trains nothing, combines the nets of {runs}")
+        from trip_exp.tracking.provenance import config_hash
+
         for fusion, modality in sources:
             single = source_config(cfg, fusion, modality)
             key = approach_name(single)
-            if key in planned:
+            if config_hash(single) in planned:
                 continue
-            planned.add(key)
+            planned.add(config_hash(single))
             if (run := finished(single)) is not None:
                 lines.append(f"uses {key}: finished as run {run}")
                 continue

@@ -1,13 +1,18 @@
-"""``python -m trip_exp.report [--tracking-uri URI] [--experiment NAME] [--out results/]``:
-Tables I and II and the paper's figures from the MLflow store, side by side with the paper.
+"""``python -m trip_exp.report [--profile NAME] [--tracking-uri URI] [--experiment NAME]
+[--out FOLDER]``: Tables I and II, the paper's claims and figures from an MLflow store, side
+by side with the paper, into ./reports/<experiment>/ (the DVC report stage alone writes the
+committed results/, with --out results).
 
-For every row of the paper's tables the report takes the FINISHED approach runs of that
-approach, picks the grid point with the lowest mean validation loss (the paper's selection)
-and shows its fold-averaged metrics at the max-F1 operating point next to the paper's, with
-the difference. An approach with no finished run is shown as missing. Outputs (written to a
-temporary folder, then moved into place): table1/table2 as .md, .tex and .csv, metrics.json
-(for `dvc metrics show`), curves/<table>-<approach>.csv (for `dvc plots show`) and the
-figures fig_pr_nonfusion, fig_pr_fusion and fig_iou_objdet as .png and .pdf.
+For every row of the paper's tables (and for runs of other approaches or settings, rows of
+their own) the report takes the FINISHED approach runs of that approach, picks the grid point
+with the lowest mean validation loss (the paper's selection), pools its seeds and shows the
+fold-averaged metrics at the max-F1 operating point next to the paper's, with intervals over
+seeds and test frames. An approach with no finished run is shown as missing. Outputs (written
+to a temporary folder, then moved into place): report.html (the whole report in one page),
+table1/table2 as .md, .tex and .csv, claims.md and .csv, metrics.json (for `dvc metrics
+show`), curves/<table>-<approach>.csv (for `dvc plots show`), environment.json and the
+figures fig_pr_nonfusion, fig_pr_fusion, fig_iou_objdet, fig_claims, fig_seeds and
+fig_training as .png and .pdf. It also logs them to a `report` run in the experiment.
 """
 
 from __future__ import annotations
@@ -172,13 +177,14 @@ def write_report(
         (tmp / "claims.md").write_text(claims_md(verdicts))
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
         environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
-        write_tables(tmp, rows, experiment, table_header(experiment, rows) + seeds_note(rows))
+        note = seeds_note(rows)
+        write_tables(tmp, rows, experiment, table_header(experiment, rows) + note)
         curves = write_curves(client, tmp, rows)
         (tmp / "metrics.json").write_text(json.dumps(metrics(rows, verdicts), indent=1) + "\n")
         made = figures(curves, rows, tmp) + evidence_figures(verdicts, rows, tmp)
         made += training_figures(client, rows, tmp)
         env = json.loads((tmp / "environment.json").read_text())
-        render(tmp, rows, verdicts, experiment, uri, env, git_state())
+        render(tmp, rows, verdicts, experiment, uri, env, git_state(), note.replace("**", ""))
         for r in rows:  # the figures also go to the runs they show
             if r.run is not None and r.table == "I":
                 for path in made:

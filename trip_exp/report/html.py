@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ PROTOCOL = (
     ("Input size (h x w)", ("data.input.height", "data.input.width")),
     ("Net width (1 = VGG16)", ("model.width",)),
     ("Streams start from", ("model.init",)),
+    ("Colour stream's net", ("model.weights.rgb",)),
     ("Optimiser", ("optimiser.name", "optimiser.lr")),
     ("Iterations per fold", ("train.iterations",)),
     ("Validation every", ("train.val_every",)),
@@ -71,17 +73,24 @@ def verdict_rows(verdicts) -> list[dict]:
     out = []
     for v in verdicts:
         ours = "" if v.ours is None else f"{v.ours:+.1f}"
-        if v.claim["kind"] == "wins":
+        c, note = v.claim, ""
+        if c["kind"] == "wins":
             paper, ours = f"{v.paper:.0f} of 5", "" if v.ours is None else f"{v.ours:.0f} of 5"
+            note = "the paper's own table disagrees" if v.paper < c["count"] else ""
         else:
             paper = f"{v.paper:+.1f}"
             if v.low is not None:
                 ours += f" [{v.low:+.1f}, {v.high:+.1f}]"
+            if c["kind"] == "approx":
+                note = f"claimed ~{c['value']:+.1f}: supported only if the interval holds it"
+            elif v.paper <= 0:
+                note = "the paper's own table disagrees"
         out.append(
             {
                 "words": v.claim["words"],
                 "comparison": comparison(v.claim),
                 "paper": paper,
+                "note": note,
                 "ours": ours,
                 "holds": f"{v.holds} of {v.seeds}" if v.seeds else "",
                 "p_better": "" if v.p_better is None else f"{v.p_better:.2f}",
@@ -92,10 +101,17 @@ def verdict_rows(verdicts) -> list[dict]:
     return out
 
 
+def floor_order(name: str) -> tuple:
+    """Ground floor first, then by floor number (2nd, 4th, 7th), as the paper lists them."""
+    number = re.match(r"\d+", name)
+    return (0 if name.lower().startswith("ground") else 1, int(number[0]) if number else 0, name)
+
+
 def per_fold(rows: list[Row]) -> dict:
     """Each Table I approach's F1 per test floor (mean over its seeds, percent)."""
     folds = sorted(
-        {k[3:] for r in rows if r.run for k in r.run.data.metrics if k.startswith("f1.")}
+        {k[3:] for r in rows if r.run for k in r.run.data.metrics if k.startswith("f1.")},
+        key=floor_order,
     )
     values = []
     for r in rows:
@@ -119,7 +135,8 @@ def protocol(rows: list[Row]) -> list[dict]:
 
     from .tables import composed
 
-    setting = ["profile=paper", "grid=paper", "data=trip_dataset", "data.root=K2"]
+    nyud = "model.weights.rgb=nyud-fcn32s-color.caffemodel"
+    setting = ["profile=paper", "grid=paper", "data=trip_dataset", "data.root=K2", nyud]
     paper = flat_params(composed(setting))
     ours = next((r.run.data.params for r in rows if r.run is not None), {})
     out = []
@@ -200,7 +217,9 @@ def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
     }
 
 
-def render(out: Path, rows, verdicts, experiment: str, uri: str, environment: dict, git: dict):
+def render(
+    out: Path, rows, verdicts, experiment: str, uri: str, environment: dict, git: dict, note: str
+):
     """Write out/report.html from the figures already in `out` and the rows."""
     import jinja2
 
@@ -210,6 +229,7 @@ def render(out: Path, rows, verdicts, experiment: str, uri: str, environment: di
     figures = {k: data_uri(out / name) for k, name in FIGURES.items() if (out / name).is_file()}
     page = template.render(
         summary=summary(rows, experiment, environment),
+        note=note,
         verdicts=verdict_rows(verdicts),
         table1=table([r for r in rows if r.table == "I"]),
         table2=table([r for r in rows if r.table == "II"]),

@@ -33,8 +33,9 @@ def seeds_note(rows: list[Row]) -> str:
         )
     if idle := not_learned(rows):
         text += (
-            f" **Not clearly above the trivial predictor (F1 under {LEARNED_RATIO:g}x its F1): "
-            f"{', '.join(idle)}: these nets did not learn, and no claim is judged on them.**"
+            f" **Not clearly above the trivial predictor (the F1 interval reaches below "
+            f"{LEARNED_RATIO:g}x its F1: a seed, or all, did not learn): {', '.join(idle)}; no "
+            "claim is judged on them.**"
         )
     return text
 
