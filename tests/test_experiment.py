@@ -165,6 +165,7 @@ def test_the_eight_approaches_with_joblib_on_a_fresh_store(tmp_path, cache):
     assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
 
 
+@pytest.mark.slow  # 12 s: a whole sweep with a failing job
 def test_a_failing_job_is_failed_and_the_sweep_goes_on(tmp_path, cache):
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     missing = tmp_path / "nope.pt"
@@ -452,6 +453,7 @@ def test_a_full_disk_ends_the_runs_failed_or_names_those_left_running(tmp_path, 
         assert {r.info.status for r in runs_of(uri)} == {"KILLED"}
 
 
+@pytest.mark.slow  # 12 s; test_tracking.py and test_provenance.py cover its parts in process
 def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
     """Model-training experiment, MLflow's own source tags and a note, the data as dataset
     inputs with their role, losses logged live (several timestamps), params that vary (fold

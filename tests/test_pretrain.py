@@ -102,6 +102,7 @@ def test_rooms_are_not_the_table_i_floors():
     assert not np.array_equal(colour, frames[0]["colour"])
 
 
+@pytest.mark.slow  # 11 s: the whole command; the fast tests load and check its nets
 def test_pretraining_command_writes_loadable_weights_and_a_run(tmp_path, private_mlflow_store):
     out = tmp_path / "hha.pt"
     proc = subprocess.run(
