@@ -16,19 +16,16 @@ from helpers import run_app, start_mlflow, stop_mlflow
 CHROMIUM = shutil.which("chromium")
 
 
+def chromium(url: str, *args: str, size="1600,1000", budget=30000):
+    """Headless Chromium on `url` with `args` (--dump-dom, --screenshot=...)."""
+    base = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"]
+    base += [f"--window-size={size}", f"--virtual-time-budget={budget}"]
+    return subprocess.run([*base, *args, url], capture_output=True, text=True, timeout=180)
+
+
 def render(url: str, *, screenshot=None) -> str:
     """The page's text once its scripts ran (or a PNG of it)."""
-    args = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--window-size=1600,1000",
-        "--virtual-time-budget=30000",
-    ]
-    args += [f"--screenshot={screenshot}"] if screenshot else ["--dump-dom"]
-    proc = subprocess.run([*args, url], capture_output=True, text=True, timeout=180)
+    proc = chromium(url, f"--screenshot={screenshot}" if screenshot else "--dump-dom")
     text = re.sub(r"<style.*?</style>|<[^>]+>", " ", proc.stdout, flags=re.S)
     return html.unescape(re.sub(r"\s+", " ", text))
 
@@ -117,37 +114,14 @@ def test_the_html_report_renders_with_every_image_and_no_console_error(tmp_path,
     page = (out / "report.html").read_text()
     probed = tmp_path / "probed.html"
     probed.write_text(page.replace("</body>", PROBE + "</body>"))
-    args = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--enable-logging=stderr",
-        "--v=0",
-        "--window-size=1280,2000",
-        "--virtual-time-budget=10000",
-        "--dump-dom",
-        probed.as_uri(),
-    ]
-    seen = subprocess.run(args, capture_output=True, text=True, timeout=180)
+    logging = ("--enable-logging=stderr", "--v=0", "--dump-dom")
+    seen = chromium(probed.as_uri(), *logging, size="1280,2000", budget=10000)
     found = re.search(r"images=(\d+) broken=(\d+) verdicts=(\w+) forest=(\w+)", seen.stdout)
     assert found, seen.stdout[-2000:] + seen.stderr[-2000:]
     images, broken, verdicts, forest = found.groups()
     assert int(images) >= 6 and broken == "0" and verdicts == forest == "true"
     console = [line for line in seen.stderr.splitlines() if "CONSOLE" in line]
     assert not console, console
-    subprocess.run(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--window-size=1280,2400",
-            f"--screenshot={tmp_path / 'report.png'}",
-            (out / "report.html").as_uri(),
-        ],
-        capture_output=True,
-        timeout=180,
-    )
+    shot = f"--screenshot={tmp_path / 'report.png'}"
+    chromium((out / "report.html").as_uri(), shot, size="1280,2400", budget=10000)
     assert (tmp_path / "report.png").stat().st_size > 10000

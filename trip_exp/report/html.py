@@ -43,6 +43,11 @@ PROTOCOL = (
 )
 
 
+def pooled_runs(rows: list[Row]) -> list:
+    """Every run the rows pool: each row's seeds (its one run without seeds)."""
+    return [x for r in rows for x in (r.seeds or ([r.run] if r.run else []))]
+
+
 def data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
@@ -148,7 +153,7 @@ def protocol(rows: list[Row]) -> list[dict]:
 
 
 def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
-    runs = [x for r in rows for x in (r.seeds or ([r.run] if r.run else []))]
+    runs = pooled_runs(rows)
     tags = runs[0].data.tags if runs else {}
     weights = sorted(
         {
@@ -196,7 +201,7 @@ def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
 
 
 def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
-    runs = [x for r in rows for x in (r.seeds or ([r.run] if r.run else []))]
+    runs = pooled_runs(rows)
     tags = runs[0].data.tags if runs else {}
     starts = [x.info.start_time for x in runs if x.info.start_time]
     ends = [x.info.end_time for x in runs if x.info.end_time]
