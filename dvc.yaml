@@ -206,7 +206,8 @@ stages:
     deps:
       - requirements.lock
       - trip_exp/report  # tables, evidence, figures, the paper's values and claims
-      - trip_exp/scoring  # the metrics and the curve figures
+      - trip_exp/scoring  # the metrics
+      - trip_exp/tracking/plots.py  # the curve figures
       - trip_exp/approaches  # the rows' labels
       - trip_exp/config  # composes the fusions' defaults (row identity) and the paper profile
       - conf  # ... from these: report.html's protocol section, the rows' settings

@@ -9,6 +9,7 @@ defaults:
   - tracking: local
   - profile: cpu
   - _self_
+  - override hydra/help: pretrain
 
 out: null       # where to write the weights (and a .json beside them)
 out_dir: null   # or: write <out_dir>/<modality>.pt; both null: the cache that model.init=twin reads

@@ -17,6 +17,7 @@ from helpers import start_app, start_mlflow, stop_mlflow
 from mlflow.tracking import MlflowClient
 
 from trip_exp.config import PROJECT_ROOT
+from trip_exp.tracking.runs import TRAIN_LOSS, VAL_LOSS
 
 METRICS = ("precision", "recall", "f1", "trip_iou", "trip_obj_det")
 EXPERIMENT = "trip_exp-smoke-synthetic"
@@ -86,7 +87,7 @@ def test_multirun_builds_the_run_tree(eight):
             arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
             assert {"curves.csv", "pr_curve.png", "iou_vs_obj_det.png", "predictions.npz"} <= arts
             if run.data.tags["fusion"] != "late_overlay":
-                history = client.get_metric_history(fold.info.run_id, "val_loss_history")
+                history = client.get_metric_history(fold.info.run_id, VAL_LOSS)
                 assert [m.step for m in history] == [3, 6]
 
 
@@ -507,10 +508,10 @@ def test_a_run_is_what_mlflow_users_expect(tmp_path, cache):
         assert not {"n_test", "n_train", "best_iteration", "threshold"} & set(fold.data.metrics)
         roles = {t.value for i in fold.inputs.dataset_inputs for t in i.tags}
         assert roles == {"train", "val", "test"}
-        history = client.get_metric_history(fold.info.run_id, "val_loss_history")
+        history = client.get_metric_history(fold.info.run_id, VAL_LOSS)
         assert [m.step for m in history] == [3, 6, 9, 12]
         assert len({m.timestamp for m in history}) >= 2  # logged as it trained, not at the end
-        assert [m.step for m in client.get_metric_history(fold.info.run_id, "train_loss")] == list(
+        assert [m.step for m in client.get_metric_history(fold.info.run_id, TRAIN_LOSS)] == list(
             range(1, 13)
         )
         assert "curves.json" in {a.path for a in client.list_artifacts(fold.info.run_id)}

@@ -33,8 +33,6 @@ ALLOWED = {
     # Pretraining is a tracked command of its own: it logs its runs and obeys signals.
     ("pretraining", "tracking"),
     ("pretraining", "app"),
-    # With `model.init=twin` a stream's start is a pretrained net made on first use.
-    ("training.start", "pretraining"),
 }
 
 
@@ -121,17 +119,8 @@ def module_graph() -> dict[str, set[str]]:
     return graph
 
 
-# The one cycle left, all of it lazy imports: a stream made on demand from a twin-pretrained
-# net (`model.init=twin`: approaches.build_model -> training.start -> pretraining, which logs
-# its run through tracking, whose resume key asks the registry). It goes when the pipeline
-# makes the nets before building the model; that moves result code, so it waits for the
-# next results rerun.
-KNOWN_CYCLE = ("training.start", "pretraining.pretrain")
-
-
 def test_no_module_imports_itself_through_others():
     graph, cycles = module_graph(), []
-    graph[KNOWN_CYCLE[0]].discard(KNOWN_CYCLE[1])
 
     def visit(node, path, seen):
         for nxt in graph.get(node, ()):

@@ -30,6 +30,7 @@ from trip_exp.data.dataset import (
 from trip_exp.data.twin import TwinSpec, generate
 from trip_exp.models import FCN32s
 from trip_exp.models.weights import streams
+from trip_exp.pipeline.fold import start_weights
 from trip_exp.pretraining import pretrain
 
 
@@ -165,8 +166,10 @@ def pretrained(tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     old = os.environ.get("TRIP_EXP_DATA")
     os.environ["TRIP_EXP_DATA"] = str(cache)
-    paths = pretrain.ensure(composed("profile=smoke", "fusion=late_prop", "modality=hha"), False)
-    paths |= pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=d"), False)
+    paths = pretrain.ensure(
+        composed("profile=smoke", "fusion=late_prop", "modality=hha"), ["rgb", "hha"], False
+    )
+    paths |= pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=d"), ["d"], False)
     yield cache, paths
     if old is None:
         os.environ.pop("TRIP_EXP_DATA")
@@ -179,7 +182,7 @@ def test_twin_init_makes_once_then_reuses(pretrained):
     assert set(paths) == {"rgb", "hha", "d"}
     assert all(Path(p).parent == cache / "pretrained" for p in paths.values())
     stamps = {k: Path(p).stat().st_mtime for k, p in paths.items()}
-    again = pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=hha"))
+    again = pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=hha"), ["hha"])
     assert again == {"hha": paths["hha"]}
     assert Path(paths["hha"]).stat().st_mtime == stamps["hha"]
     # Another pretraining setting is another net, never the cached one.
@@ -223,7 +226,8 @@ def test_pretrained_weights_load_by_layer_name_into_every_approach(
     nets = {k: torch.load(p, weights_only=True) for k, p in paths.items()}
     torch.manual_seed(0)
     over = [f"fusion={fusion}", f"modality={modality}", f"model.depth_from={depth_from}"]
-    model = build_model(composed("profile=smoke", *over))
+    cfg = composed("profile=smoke", *over)
+    model = build_model(cfg, start_weights(cfg))
     second = nets[second_name(modality, depth_from)]
     for _, stream in streams(model):
         src = nets[stream.source]

@@ -16,7 +16,7 @@ import yaml
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.report.build import main as report_main
 from trip_exp.scoring.metrics import THRESHOLDS
-from trip_exp.scoring.plots import curves_csv
+from trip_exp.tracking.plots import curves_csv
 from trip_exp.tracking.runs import Tracker
 
 

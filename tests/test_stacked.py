@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 
 from trip_exp.approaches import build_model
 from trip_exp.data.dataset import Sample
+from trip_exp.tracking.runs import TRAIN_LOSS
 from trip_exp.training.loop import train
 from trip_exp.training.stacked import train_stacked
 
@@ -157,13 +158,12 @@ def test_an_approach_trains_its_folds_stacked_each_in_its_own_run(tmp_path, cach
     for fold in folds:
         assert fold.info.status == "FINISHED" and fold.data.tags["stacked_folds"] == "4"
         assert {"f1", "val_loss", "train_seconds"} <= set(fold.data.metrics)
-        history = client.get_metric_history(fold.info.run_id, "train_loss")
+        history = client.get_metric_history(fold.info.run_id, TRAIN_LOSS)
         assert [m.step for m in history] == list(range(1, int(cfg.train.iterations) + 1))
         arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
         assert {"predictions.npz", "frame_stats.npz", "curves.csv", "pr_curve.png"} <= arts
     # Each fold trained on its own frames: their loss histories differ.
     losses = {
-        tuple(m.value for m in client.get_metric_history(f.info.run_id, "train_loss"))
-        for f in folds
+        tuple(m.value for m in client.get_metric_history(f.info.run_id, TRAIN_LOSS)) for f in folds
     }
     assert len(losses) == 4

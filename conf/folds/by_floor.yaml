@@ -4,3 +4,4 @@
 name: by_floor
 test: all               # every sequence is the test floor of one fold
 val_fraction: 0.1
+table: I                # the paper's table these folds make (run names, the report's rows)

@@ -69,9 +69,9 @@ def show(jobs: list[list[str]]) -> None:
 
 def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | None, str]:
     """(lines to print, estimated seconds or None, 'run' | 'skip')."""
-    from trip_exp.approaches import approach_name, of
+    from trip_exp.approaches import approach_name, of, run_name
 
-    name, approach = approach_name(cfg), of(cfg)
+    name, approach = run_name(cfg), of(cfg)
     done = finished(cfg)
     if done:
         return [f"{name}: already finished as run {done} (resume=false reruns it)"], 0.0, "skip"
@@ -187,13 +187,11 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     """The twin-pretrained nets a job would make first (model.init=twin, not cached yet)."""
     if cfg.model.init != "twin":
         return None
+    from trip_exp.approaches import of
     from trip_exp.data.dataset import stream_modalities
-    from trip_exp.pretraining.pretrain import cache_path
+    from trip_exp.pretraining.pretrain import cache_path, needed
 
-    sources = {
-        "hha" if m == "d" and cfg.model.depth_from == "hha" else m
-        for m in stream_modalities(cfg.fusion.name, cfg.modality.name)
-    }
+    sources = set(needed(cfg, stream_modalities(of(cfg).streams, cfg.modality.name)))
     missing = [m for m in sorted(sources) if not cache_path(cfg, m).is_file()]
     missing = [m for m in missing if f"pretrain-{m}" not in planned]
     if not missing:

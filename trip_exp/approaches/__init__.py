@@ -105,9 +105,16 @@ def check_choices(chosen: dict[str, list[str]]) -> None:
 
 
 def approach_name(cfg) -> str:
-    """`tripnet` or `<fusion>-<modality>`: the approach run's name, a table row's key."""
-    name = of(cfg).name
-    return name if of(cfg).fixed else f"{name}-{cfg.modality.name}"
+    """`tripnet` or `<fusion>-<modality>`: the approach's key, shared by its seeds' runs."""
+    approach = of(cfg)
+    return approach.name if approach.fixed else f"{approach.name}-{cfg.modality.name}"
+
+
+def run_name(cfg) -> str:
+    """The approach run's name in MLflow: its key, and the folds where they are not those of
+    its table (Table II's colour and HHA nets: `none-rgb@ground_floor`)."""
+    name = approach_name(cfg)
+    return name if cfg.folds.table == of(cfg).table else f"{name}@{cfg.folds.name}"
 
 
 def input_channels(cfg) -> list[int]:
@@ -116,12 +123,45 @@ def input_channels(cfg) -> list[int]:
     return [channels] if of(cfg).streams == 1 else [3, channels]
 
 
-def build_model(cfg):
-    """The approach's network, its streams started as `model.init` says
-    (`training.start.start_weights`). Seed torch first: new layers draw from its generator."""
-    from trip_exp.models import initialise, set_fast_path, streams
-    from trip_exp.training.start import start_weights
+INITS = ("weights", "twin", "msra")
 
+
+def checkpoint_files(cfg) -> dict | None:
+    """The checkpoint files the streams start from, by `model.init`: the files named in
+    `model.weights` (weights), none (msra, or a net without FCN-32s streams), or None for
+    twin: the profile's twin-pretrained nets, which the pipeline makes on first use
+    (`pipeline.fold.start_weights`), so that the registry does not depend on pretraining."""
+    init = cfg.model.get("init", "weights")
+    if cfg.model.name != "fcn32s_vgg16":  # FCN-32s checkpoints fit FCN-32s streams only
+        return {}
+    if init not in INITS:
+        raise ValueError(f"model.init must be one of {', '.join(INITS)}, not {init!r}")
+    files = {k: v for k, v in dict(cfg.model.get("weights") or {}).items() if v}
+    if files and init != "weights":
+        keys = ", ".join(f"model.weights.{k}" for k in files)
+        raise ValueError(
+            f"{keys} set, but model.init={init} does not read them: add model.init=weights"
+        )
+    if init == "msra":
+        return {}
+    if init == "twin":
+        return None
+    return dict(cfg.model.weights or {})
+
+
+def build_model(cfg, weights: dict | None = None):
+    """The approach's network, its streams started from `weights` (checkpoint files by
+    source; default: `checkpoint_files`). Seed torch first: new layers draw from its
+    generator."""
+    from trip_exp.models import initialise, set_fast_path, streams
+
+    if weights is None:
+        weights = checkpoint_files(cfg)
+    if weights is None:
+        raise ValueError(
+            "model.init=twin: the twin-pretrained nets are made by the pipeline "
+            "(pipeline.fold.start_weights); pass their files"
+        )
     net = of(cfg).build(cfg)
     if not streams(net):  # no FCN stream (TripNet): nothing to start from a checkpoint
         return net
@@ -135,5 +175,5 @@ def build_model(cfg):
                 stream.source = depth_from
         net.second_source = depth_from
     set_fast_path(net, bool(cfg.train.fast_path))
-    initialise(net, start_weights(cfg), cfg.fusion.get("init"))
+    initialise(net, weights, cfg.fusion.get("init"))
     return net

@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 from trip_exp.config import CONF_DIR, ConfigError, check_overrides
 from trip_exp.errors import USER_EXIT, UserError
 
-from . import build_model, check_choices, check_config, input_channels
+from . import build_model, check_choices, check_config, checkpoint_files, input_channels
 
 USAGE = "usage: python -m trip_exp.approaches summary [hydra overrides] [--input H W]"
 
@@ -23,7 +23,8 @@ USAGE = "usage: python -m trip_exp.approaches summary [hydra overrides] [--input
 def summary(cfg: DictConfig, size: tuple[int, int] | None = None) -> dict:
     check_config(cfg)
     torch.manual_seed(int(cfg.seed))
-    net = build_model(cfg).eval()
+    files = checkpoint_files(cfg)  # None: twin-pretrained nets, not made for a summary
+    net = build_model(cfg, {} if files is None else files).eval()
     h, w = size or (int(cfg.data.input.height), int(cfg.data.input.width))
     channels = input_channels(cfg)
     inputs = [torch.zeros(1, c, h, w) for c in channels]

@@ -185,6 +185,7 @@ class FoldsConfig:
     name: str = MISSING
     test: Any = "all"  # "all", or a list of sequence-name substrings
     val_fraction: float = 0.1
+    table: str = MISSING  # the paper's table these folds make: I | II
 
 
 # --- optimiser ---------------------------------------------------------------------------

@@ -107,9 +107,10 @@ def make_sample(
     )
 
 
-def stream_modalities(fusion: str, modality: str) -> list[str]:
-    """Colour first for every fusion; the modality alone without one."""
-    return [modality] if fusion == "none" else ["rgb", modality]
+def stream_modalities(streams: int, modality: str) -> list[str]:
+    """What each input stream reads: the modality alone for a one-stream approach
+    (`Approach.streams`), colour then the modality for a fusion."""
+    return [modality] if streams == 1 else ["rgb", modality]
 
 
 def make_samples(

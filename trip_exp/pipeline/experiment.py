@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from omegaconf import DictConfig
 
-from trip_exp.approaches import Approach, approach_name, check_config, of
+from trip_exp.approaches import Approach, check_config, of, run_name
 from trip_exp.data import discover
 from trip_exp.data.folds import Fold
 from trip_exp.locking import named_lock
@@ -23,9 +23,8 @@ from trip_exp.scoring.metrics import (
     operating_points,
 )
 from trip_exp.training.stacked import stacks_folds
-from trip_exp.training.start import start_weights
 
-from .fold import fold_result, load, run_fold, run_folds_stacked
+from .fold import fold_result, load, run_fold, run_folds_stacked, start_weights, trivial
 from .fold_runs import (
     FoldResult,
     fold_run,
@@ -75,7 +74,7 @@ def source_runs(cfg, approach: Approach, tracker, overrides, progress, roots):
         with named_lock(f"single-{key}"):
             parent = tracker.finished_run(key)
             if parent is None:
-                print(f"{approach_name(cfg)}: running fusion={fusion} modality={modality} first")
+                print(f"{run_name(cfg)}: running fusion={fusion} modality={modality} first")
                 extra = [*overrides, f"fusion={fusion}", f"modality={modality}"]
                 outcome = run(source, extra, progress)
                 if outcome.status not in ("FINISHED", "SKIPPED"):
@@ -112,9 +111,8 @@ def description(cfg: DictConfig, folds: list[Fold]) -> str:
     approach = of(cfg)
     what = approach.text.format(stream=STREAM_TEXT[cfg.modality.name], cfg=cfg)
     row = " ".join(approach.row_label(cfg.modality.name))
-    table = "I" if cfg.folds.name == "by_floor" else "II"
     return (
-        f'{what}.\n\nReproduces Table {table}, row "{row}", of McMahon et al., RA-L 2017 '
+        f'{what}.\n\nReproduces Table {cfg.folds.table}, row "{row}", of McMahon et al., RA-L 2017 '
         f"(profile `{cfg.profile.name}`, data `{cfg.data.name}`). {len(folds)} fold(s), "
         f"test floors: {', '.join(f.name for f in folds)}. Metrics are fold-averaged at the "
         "max-F1 threshold; `trivial_*` is the everything-is-trip predictor on the same frames."
@@ -152,6 +150,7 @@ class Job:
     roots: list
     overrides: tuple
     progress: bool
+    weights: dict  # the streams' checkpoint files (`fold.start_weights`)
     done: dict = field(default_factory=dict)  # fold name -> FoldResult
     started: float = field(default_factory=time.monotonic)
 
@@ -170,7 +169,7 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     from trip_exp.tracking.store import experiment_name, tracking_uri
 
     check_config(cfg)
-    approach, name = of(cfg), approach_name(cfg)
+    approach, name = of(cfg), run_name(cfg)
     weights = start_weights(cfg) if approach.trains else {}
     root, folds, samples = load(cfg)  # bad data stops here, before the store is touched
     tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
@@ -186,17 +185,29 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
         # continue its run and keep the folds it finished.
         previous = tracker.unfinished_run(key)
     show_plan(cfg, root, folds)
-    job = Job(cfg, approach, name, tracker, folds, samples, root, roots, tuple(overrides), progress)
-    return tracked(job, key, weights, previous)
+    job = Job(
+        cfg,
+        approach,
+        name,
+        tracker,
+        folds,
+        samples,
+        root,
+        roots,
+        tuple(overrides),
+        progress,
+        weights,
+    )
+    return tracked(job, key, previous)
 
 
-def tracked(job: Job, key: str, weights: dict, previous) -> ApproachOutcome:
+def tracked(job: Job, key: str, previous) -> ApproachOutcome:
     from trip_exp.tracking.provenance import config_hash, git_state, provenance_tags
 
     cfg, tracker = job.cfg, job.tracker
     chash = config_hash(cfg)
     tags = provenance_tags(cfg, job.roots, git := git_state(), chash, key) | {"level": "approach"}
-    tags |= weight_tags(weights)
+    tags |= weight_tags(job.weights)
     tags["mlflow.note.content"] = description(cfg, job.folds)
     outcome = ApproachOutcome("RUNNING", experiment_id=tracker.experiment_id)
     system = bool(cfg.tracking.get("system_metrics"))
@@ -241,7 +252,8 @@ def open_folds(job: Job, tags: dict, chash: str, key: str, run_id: str, reopen) 
         desc = f"{job.name} fold {k}/{len(job.folds)} {fold.name}"
         kept = job.tracker.finished_run(fold_tags["resume_key"], run_id) if reopen else None
         if kept is not None:
-            job.done[fold.name] = kept_fold(job.tracker, kept, fold)
+            test_set = [job.samples[k] for k in fold.test]
+            job.done[fold.name] = kept_fold(job.tracker, kept, fold, trivial(test_set))
             print(f"{desc}: kept, finished before as run {kept.info.run_id}", flush=True)
         else:
             todo.append((fold, fold_tags, desc))
@@ -261,7 +273,7 @@ def train_folds_stacked(job: Job, todo: list, run_id: str, digest: str) -> None:
         live = [job.tracker.live_losses(i) for i in ids]
         folds = [f for f, _, _ in todo]
         stacked = run_folds_stacked(
-            job.cfg, folds, job.samples, job.progress, f"{job.name} folds", live
+            job.cfg, folds, job.samples, job.progress, f"{job.name} folds", live, job.weights
         )
         for fold_run_id, result, (_, _, desc) in zip(ids, stacked, todo, strict=True):
             log_fold(job.tracker, fold_run_id, result, job.samples)
@@ -280,9 +292,7 @@ def run_one_fold(job: Job, fold, fold_tags, desc, run_id, digest, sources) -> No
             )
         else:
             live = tracker.live_losses(fold_id)
-            result = run_fold(
-                cfg, fold, job.samples, progress=job.progress, desc=desc, on_validate=live
-            )
+            result = run_fold(cfg, fold, job.samples, job.progress, desc, live, job.weights)
         log_fold(tracker, fold_id, result, job.samples)
     job.finished(result, desc)
 

@@ -7,7 +7,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from trip_exp.approaches import build_model, check_config
+from trip_exp.approaches import build_model, check_config, checkpoint_files, of
 from trip_exp.data import data_root, discover, iter_frames, make_folds
 from trip_exp.data.dataset import Sample, make_samples, stream_modalities
 from trip_exp.data.folds import Fold
@@ -28,7 +28,7 @@ def load(cfg: DictConfig):
     check_config(cfg)
     root = data_root(cfg.data)
     sequences = discover(root, cfg.data.get("hha_root"))
-    modalities = stream_modalities(cfg.fusion.name, cfg.modality.name)
+    modalities = stream_modalities(of(cfg).streams, cfg.modality.name)
     hha_dirs = [cfg.data.hha_folder] if "hha" in modalities else []
     frames = list(
         iter_frames(
@@ -68,6 +68,17 @@ def trivial(samples: list[Sample]) -> dict[str, float]:
     return operating_points(score(samples, ones).curves())["at_0.5"]
 
 
+def start_weights(cfg: DictConfig) -> dict:
+    """The checkpoint files the approach's streams start from (`model.init`), the
+    twin-pretrained nets made here on first use."""
+    files = checkpoint_files(cfg)
+    if files is None:
+        from trip_exp.pretraining.pretrain import ensure
+
+        return ensure(cfg, stream_modalities(of(cfg).streams, cfg.modality.name))
+    return files
+
+
 def run_fold(
     cfg: DictConfig,
     fold: Fold,
@@ -75,10 +86,12 @@ def run_fold(
     progress: bool = True,
     desc: str = "",
     on_validate=None,
+    weights: dict | None = None,
 ) -> FoldResult:
+    """`weights`: the streams' checkpoint files (default: `start_weights`)."""
     seed = int(cfg.seed)
     seed_everything(seed)
-    model = build_model(cfg)
+    model = build_model(cfg, start_weights(cfg) if weights is None else weights)
     train_set = [samples[k] for k in fold.train]
     val_set = [samples[k] for k in fold.val]
     result = train(
@@ -95,15 +108,22 @@ def run_fold(
 
 
 def run_folds_stacked(
-    cfg: DictConfig, folds: list[Fold], samples: dict, progress=True, desc="", on_validate=None
+    cfg: DictConfig,
+    folds: list[Fold],
+    samples: dict,
+    progress=True,
+    desc="",
+    on_validate=None,
+    weights: dict | None = None,
 ) -> list[FoldResult]:
     """`run_fold` for several folds at once (`train.stack`): each fold's net starts as
     `run_fold`'s would, and all train in one stacked computation (`stacked.train_stacked`)."""
     seed = int(cfg.seed)
+    weights = start_weights(cfg) if weights is None else weights
     models = []
     for _ in folds:
         seed_everything(seed)  # every fold's net starts from the same draw, as one by one
-        models.append(build_model(cfg))
+        models.append(build_model(cfg, weights))
     results = train_stacked(
         models,
         [[samples[k] for k in f.train] for f in folds],

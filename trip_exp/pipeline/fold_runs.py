@@ -27,6 +27,16 @@ class FoldResult:
     frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
 
 
+def operating_table(points: dict[str, dict[str, float]], trivial: dict[str, float]) -> dict:
+    """The fold's operating points as one table (`operating_points.json`): the max-F1 point,
+    the point at 0.5 and the everything-is-trip predictor, with their thresholds."""
+    rows = {"max F1": points["max_f1"], "at 0.5": points["at_0.5"], "everything trip": trivial}
+    keys = ["threshold", *METRICS]
+    return {"point": list(rows)} | {
+        k: [r.get(k, float("nan")) for r in rows.values()] for k in keys
+    }
+
+
 def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
     """The max-F1 point's values and the point at 0.5 as `<m>_at_0.5` (its threshold is a
     tag: a setting, not a metric to chart)."""
@@ -38,7 +48,7 @@ def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
 def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
     """`curves.csv` and the `curves` table of `curves`, and the two figures of every curve
     set in `series`."""
-    from trip_exp.scoring import plots
+    from trip_exp.tracking import plots
 
     tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
     tracker.log_table(run_id, curves, "curves")
@@ -53,9 +63,10 @@ def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
 
 def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
     """A fold's metrics (its losses are logged live: `Tracker.live_losses`), curves and
-    predictions."""
-    values = point_metrics(result.points)
-    values |= {f"trivial_{m}": v for m, v in result.trivial.items() if m != "threshold"}
+    predictions. Its metrics are the max-F1 point's and the validation loss, the runs table's
+    columns; the other operating points are a table, not a chart each."""
+    values = {m: v for m, v in result.points["max_f1"].items() if m != "threshold"}
+    tracker.log_table(run_id, operating_table(result.points, result.trivial), "operating_points")
     tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
     if result.training is not None:
         t = result.training
@@ -107,7 +118,7 @@ def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) ->
         )
 
 
-def kept_fold(tracker, run, fold: Fold) -> FoldResult:
+def kept_fold(tracker, run, fold: Fold, trivial: dict[str, float]) -> FoldResult:
     """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
     back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
     as computed, so the approach's numbers are those of an uninterrupted job."""
@@ -120,7 +131,6 @@ def kept_fold(tracker, run, fold: Fold) -> FoldResult:
     training = None
     if "val_loss" in m:
         training = TrainResult(int(tags.get("best_iteration", 0)), m["val_loss"])
-    trivial = {k: m[f"trivial_{k}"] for k in METRICS}
     return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
 
 

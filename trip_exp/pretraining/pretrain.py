@@ -271,24 +271,23 @@ def _save(tracker, run_id: str, model, record: dict, out: Path) -> None:
         os.replace(tmp_pt, out)
 
 
-def needed(cfg: DictConfig) -> list[str]:
-    """Which pretrained nets an approach starts from: rgb for colour streams, hha for HHA
-    streams, `model.depth_from` (hha or d) for depth streams; early fusion's extra
-    first-layer filters come from the second modality's net."""
+def needed(cfg: DictConfig, modalities: list[str]) -> list[str]:
+    """Which pretrained nets streams reading these modalities (`dataset.stream_modalities`)
+    start from: rgb for colour, hha for HHA, `model.depth_from` (hha or d) for depth; early
+    fusion's extra first-layer filters come from the second modality's net."""
     if cfg.model.name != "fcn32s_vgg16":
         return []
-    m = cfg.modality.name
-    second = cfg.model.get("depth_from", "hha") if m == "d" else m
-    return [second] if cfg.fusion.name == "none" else ["rgb", second]
+    depth = cfg.model.get("depth_from", "hha")
+    return [depth if m == "d" else m for m in modalities]
 
 
-def ensure(cfg: DictConfig, progress: bool = True) -> dict[str, str]:
-    """With `model.init=twin`: the paths of the approach's pretrained nets, made on first use
-    (under a lock, so parallel jobs make each one once)."""
+def ensure(cfg: DictConfig, modalities: list[str], progress: bool = True) -> dict[str, str]:
+    """With `model.init=twin`: the paths of the pretrained nets of streams reading these
+    modalities, made on first use (under a lock, so parallel jobs make each one once)."""
     from trip_exp.locking import named_lock
 
     paths = {}
-    for modality in needed(cfg):
+    for modality in needed(cfg, modalities):
         path = cache_path(cfg, modality)
         with named_lock(f"pretrain-{path.stem}"):
             if not path.is_file():  # its own experiment, whatever the approach logs to

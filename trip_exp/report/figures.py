@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from trip_exp.scoring.plots import plt  # the Agg backend, chosen there
+from trip_exp.tracking.plots import plt  # the Agg backend, chosen there
+from trip_exp.tracking.runs import TRAIN_LOSS, VAL_LOSS
 
 from .tables import Row, trivial_values
 
@@ -85,7 +86,7 @@ def seeds_figure(rows, trivial_f1: float | None) -> Figure:
 
 
 def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
-    from trip_exp.scoring import plots
+    from trip_exp.tracking import plots
 
     table1 = [r for r in rows if r.table == "I" and r.key in curves]
 
@@ -126,7 +127,7 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
 
 def save_figure(fig, stem: Path) -> list[Path]:
     """`stem`.png and `stem`.pdf; no creation date in the PDF: the same runs, the same bytes."""
-    from trip_exp.scoring import plots
+    from trip_exp.tracking import plots
 
     paths = []
     for ext in ("png", "pdf"):
@@ -173,8 +174,8 @@ def training_figure(client, rows: list[Row]) -> Figure | None:
         folds = sorted(folds, key=lambda f: f.data.tags.get("fold", ""))
         for colour, fold in zip(FOLD_COLOURS, folds, strict=False):
             fid = fold.info.run_id
-            train = client.get_metric_history(fid, "train_loss")
-            val = client.get_metric_history(fid, "val_loss_history")
+            train = client.get_metric_history(fid, TRAIN_LOSS)
+            val = client.get_metric_history(fid, VAL_LOSS)
             if train:
                 ax.plot(
                     [m.step for m in train],

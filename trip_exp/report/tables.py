@@ -73,10 +73,20 @@ def paper_rows() -> list[Row]:
         ]
 
 
+@functools.cache
+def folds_tables() -> dict[str, str]:
+    """Folds option -> the table its runs fill (`conf/folds/*.yaml`'s `table`)."""
+    from omegaconf import OmegaConf
+
+    from trip_exp.config import CONF_DIR
+
+    return {p.stem: str(OmegaConf.load(p).table) for p in (CONF_DIR / "folds").glob("*.yaml")}
+
+
 def identity(run) -> tuple[str, str, str, tuple] | None:
     """(table, approach, modality, variant) of an approach run: which row it can fill."""
     tags = run.data.tags
-    table = {"by_floor": "I", "ground_floor": "II"}.get(tags.get("folds"))
+    table = folds_tables().get(tags.get("folds"))
     if table is None or "fusion" not in tags:
         return None
     from trip_exp.approaches import key

@@ -38,6 +38,11 @@ from .store import (
 # --- runs ------------------------------------------------------------------------------------
 
 
+# The losses over iterations: MLflow's chart tab shows a metric prefix as its own section, and
+# prefixed sections first, so these two open the tab above the one-value results.
+TRAIN_LOSS, VAL_LOSS = "loss/train", "loss/val"
+
+
 def finished_run(client, experiment_id: str, key: str, parent: str | None = None):
     """The newest FINISHED run with this resume key: an approach run, or the fold run under
     `parent` (`sqlite_reader.finished_approach` is the same query, read-only)."""
@@ -199,8 +204,8 @@ class Tracker:
         each validation, the iteration as their step, so they can be watched as a net trains."""
 
         def log(train_losses, val):
-            self.log_history(run_id, "train_loss", train_losses)
-            self.log_history(run_id, "val_loss_history", [val])
+            self.log_history(run_id, TRAIN_LOSS, train_losses)
+            self.log_history(run_id, VAL_LOSS, [val])
 
         return log
 
@@ -210,7 +215,7 @@ class Tracker:
     def log_table(self, run_id: str, columns: dict, name: str) -> None:
         """Columns as an MLflow table (`<name>.json`, shown by the UI's artifact view and
         comparable across runs in its evaluation view)."""
-        data = {k: [float(x) for x in v] for k, v in columns.items()}
+        data = {k: [x if isinstance(x, str) else float(x) for x in v] for k, v in columns.items()}
         self.client.log_table(run_id, data=data, artifact_file=f"{name}.json")
 
     def log_dataset(

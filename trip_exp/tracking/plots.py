@@ -1,5 +1,6 @@
 """The paper's two kinds of figure: precision-recall curves, and trip IoU against trip object
-detection, each with a circle at the max-F1 operating point (as in its Figs. 6-8)."""
+detection, each with a circle at the max-F1 operating point (as in its Figs. 6-8). Every run
+logs them and the report draws Tables I and II's from them; they change no number."""
 
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 Curves = dict[str, np.ndarray]
+# Okabe and Ito's colour-blind-safe palette (grey and brown, which looked alike, are not in it);
+# past its eight colours the curves repeat them dashed.
+PALETTE = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#000000", "#F0E442")
+STYLES = ("-", "--", ":")
 
 
 def _best(curves: Curves) -> int:
@@ -28,15 +33,30 @@ def _figure(title: str) -> tuple[Figure, plt.Axes]:
 
 def _curve_figure(series: dict[str, Curves], x: str, y: str, title: str, legend: str) -> Figure:
     fig, ax = _figure(title)
-    for label, c in series.items():
-        (line,) = ax.plot(100 * c[x], 100 * c[y], label=label, lw=1.4)
-        i = _best(c)
-        ax.plot(100 * c[x][i], 100 * c[y][i], "o", mfc="none", ms=8, color=line.get_color())
+    for n, (label, c) in enumerate(series.items()):
+        colour, style = PALETTE[n % len(PALETTE)], STYLES[n // len(PALETTE) % len(STYLES)]
+        # The max-F1 circle drawn by the curve's own artist, so the legend shows it too.
+        ax.plot(
+            100 * c[x],
+            100 * c[y],
+            label=label,
+            lw=1.4,
+            color=colour,
+            ls=style,
+            marker="o",
+            markevery=[_best(c)],
+            mfc="none",
+            ms=8,
+        )
     ax.set_xlabel(LABELS[x])
     ax.set_ylabel(LABELS[y])
-    ax.legend(fontsize=7, loc=legend)
+    _legend(ax, legend)
     fig.tight_layout()
     return fig
+
+
+def _legend(ax: plt.Axes, loc: str) -> None:
+    ax.legend(fontsize=7, loc=loc, title="o: max-F1 point", title_fontsize=7)
 
 
 LABELS = {
@@ -55,8 +75,8 @@ def precision_recall(
     fig = _curve_figure(series, "recall", "precision", title, "upper right")
     if trivial is not None:
         ax = fig.axes[0]
-        ax.axhline(100 * trivial, color="0.4", ls="--", lw=1, label="everything trip")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.axhline(100 * trivial, color="0.4", ls="-.", lw=1, label="everything trip")
+        _legend(ax, "upper right")
     return fig
 
 
