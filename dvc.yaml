@@ -208,6 +208,7 @@ stages:
       - trip_exp/report  # tables, evidence, figures, the paper's values and claims
       - trip_exp/scoring  # the metrics
       - trip_exp/tracking/plots.py  # the curve figures
+      - trip_exp/tracking/runs.py  # the names of the metrics it reads
       - trip_exp/approaches  # the rows' labels
       - trip_exp/config  # composes the fusions' defaults (row identity) and the paper profile
       - conf  # ... from these: report.html's protocol section, the rows' settings

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from trip_exp.config import PROJECT_ROOT
+from trip_exp.tracking.runs import TRAIN_LOSS, VAL_LOSS
 
 # Table I's grid (conf/sweep/grid_*.yaml): grid points per approach.
 GRID = {"none-rgb": 4, "none-d": 4, "none-hha": 4, "early-d": 4, "early-hha": 4}
@@ -66,12 +67,16 @@ def one_job(tracker, name: str, point: int) -> None:
             with tracker.run(f"{name}/{fold}", fold_tags, parent=run_id) as fold_run:
                 tracker.log_params(fold_run, params(5, "fold"))
                 history = [(100 * i, 1.0 / (i + 1)) for i in range(VALIDATIONS)]
-                tracker.log_history(fold_run, "train_loss", history)
-                tracker.log_history(fold_run, "val_loss_history", history)
+                tracker.log_history(fold_run, TRAIN_LOSS, history)
+                tracker.log_history(fold_run, VAL_LOSS, history)
                 values = {m: 0.5 for m in METRIC_NAMES}
-                values |= {f"{m}_at_0.5": 0.4 for m in METRIC_NAMES}
-                values |= {f"trivial_{m}": 0.1 for m in METRIC_NAMES}
                 tracker.log_metrics(fold_run, values | {"val_loss": 0.3, "train_seconds": 1.0})
+                points = {"point": ["max F1", "at 0.5", "everything trip"]}
+                tracker.log_table(
+                    fold_run,
+                    points | {m: [0.5, 0.4, 0.1] for m in METRIC_NAMES},
+                    "operating_points",
+                )
                 tracker.client.set_tag(fold_run, "threshold", "0.5")
         tracker.log_metrics(run_id, {m: 0.5 for m in METRIC_NAMES} | {"val_loss": 0.3})
 

@@ -31,14 +31,15 @@ def runs_of(uri, level=None):
 
 
 @pytest.fixture(scope="session")
-def eight(tmp_path_factory, cache):
-    """The issue's multirun, once for the session: 4 fusions x 2 modalities."""
-    tmp = tmp_path_factory.mktemp("eight")
+def tree(tmp_path_factory, cache):
+    """A multirun's run tree, once for the session: two fusions of HHA, late overlay's
+    single-modality nets made first (the 8 approaches: the slow joblib test below)."""
+    tmp = tmp_path_factory.mktemp("tree")
     uri = f"sqlite:///{tmp}/mlflow.db"
     args = [
         "-m",
-        "fusion=early,mid,late_overlay,late_prop",
-        "modality=d,hha",
+        "fusion=late_overlay,late_prop",
+        "modality=hha",
         "profile=smoke",
         f"tracking.uri={uri}",
         f"hydra.sweep.dir={tmp}/multirun",
@@ -48,23 +49,24 @@ def eight(tmp_path_factory, cache):
     return SimpleNamespace(uri=uri, args=args, proc=proc, seconds=time.perf_counter() - start)
 
 
-def test_multirun_builds_the_run_tree(eight):
-    assert eight.proc.returncode == 0, eight.proc.stderr[-3000:]
-    assert "sweep: 8 FINISHED" in eight.proc.stdout
+def test_multirun_builds_the_run_tree(tree):
+    assert tree.proc.returncode == 0, tree.proc.stderr[-3000:]
+    assert "sweep: 2 FINISHED" in tree.proc.stdout
     # The sweep ends with its approaches side by side, the runs it added, and the UI link.
-    table = eight.proc.stdout.split("sweep: 8 FINISHED", 1)[1]
+    table = tree.proc.stdout.split("sweep: 2 FINISHED", 1)[1]
     assert "F1 % [95 % interval]" in table and "everything-is-trip predictor" in table
     assert "Late Prop. RGB-HHA" in table and "added by the sweep: none-" in table
     assert "browse: mlflow ui" in table
-    client = MlflowClient(eight.uri)
-    approaches = runs_of(eight.uri, "approach")
+    client = MlflowClient(tree.uri)
+    approaches = runs_of(tree.uri, "approach")
     fused = [r for r in approaches if r.data.tags["fusion"] != "none"]
-    assert sorted((r.data.tags["fusion"], r.data.tags["modality"]) for r in fused) == sorted(
-        (f, m) for f in ("early", "mid", "late_overlay", "late_prop") for m in ("d", "hha")
-    )
-    # late overlay ran its single-modality inputs first: colour, depth, HHA
+    assert sorted((r.data.tags["fusion"], r.data.tags["modality"]) for r in fused) == [
+        ("late_overlay", "hha"),
+        ("late_prop", "hha"),
+    ]
+    # late overlay ran its single-modality inputs first: colour and HHA
     singles = sorted(r.data.tags["modality"] for r in approaches if r.data.tags["fusion"] == "none")
-    assert singles == ["d", "hha", "rgb"]
+    assert singles == ["hha", "rgb"]
     for run in approaches:
         assert run.info.status == "FINISHED"
         assert set(METRICS) <= set(run.data.metrics) and "val_loss" in run.data.metrics
@@ -86,18 +88,21 @@ def test_multirun_builds_the_run_tree(eight):
             assert fold.data.tags[commit] == run.data.tags[commit]
             arts = {a.path for a in client.list_artifacts(fold.info.run_id)}
             assert {"curves.csv", "pr_curve.png", "iou_vs_obj_det.png", "predictions.npz"} <= arts
+            # One chart per metric in MLflow: the fold's other operating points are a table.
+            assert "operating_points.json" in arts
+            assert not [k for k in fold.data.metrics if k.startswith("trivial_") or "_at_" in k]
             if run.data.tags["fusion"] != "late_overlay":
                 history = client.get_metric_history(fold.info.run_id, VAL_LOSS)
                 assert [m.step for m in history] == [3, 6]
 
 
 @pytest.mark.slow
-def test_repeating_the_multirun_adds_no_runs(eight):
-    before = len(runs_of(eight.uri))
-    proc = app(*eight.args, env={})
+def test_repeating_the_multirun_adds_no_runs(tree):
+    before = len(runs_of(tree.uri))
+    proc = app(*tree.args, env={})
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "sweep: 8 SKIPPED" in proc.stdout
-    assert len(runs_of(eight.uri)) == before
+    assert "sweep: 2 SKIPPED" in proc.stdout
+    assert len(runs_of(tree.uri)) == before
 
 
 def test_grid_mid_launches_sixteen_jobs():
@@ -129,6 +134,8 @@ def test_other_sweeps_expand(sweep, jobs):
     )
     assert proc.returncode == 0, proc.stderr
     assert sum(line.startswith(("run ", "skip ")) for line in proc.stdout.splitlines()) == jobs
+    if name == "table2":  # its colour and HHA runs are not Table I's: named apart
+        assert "none-hha@ground_floor:" in proc.stdout and "tripnet:" in proc.stdout
 
 
 JOBLIB = ("hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "train.threads=1")

@@ -69,7 +69,7 @@ def show(jobs: list[list[str]]) -> None:
 
 def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | None, str]:
     """(lines to print, estimated seconds or None, 'run' | 'skip')."""
-    from trip_exp.approaches import approach_name, of, run_name
+    from trip_exp.approaches import of, run_name
 
     name, approach = run_name(cfg), of(cfg)
     done = finished(cfg)
@@ -87,7 +87,7 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
 
         for fusion, modality in sources:
             single = source_config(cfg, fusion, modality)
-            key = approach_name(single)
+            key = run_name(single)
             if config_hash(single) in planned:
                 continue
             planned.add(config_hash(single))

@@ -174,8 +174,13 @@ def training_figure(client, rows: list[Row]) -> Figure | None:
         folds = sorted(folds, key=lambda f: f.data.tags.get("fold", ""))
         for colour, fold in zip(FOLD_COLOURS, folds, strict=False):
             fid = fold.info.run_id
-            train = client.get_metric_history(fid, TRAIN_LOSS)
-            val = client.get_metric_history(fid, VAL_LOSS)
+            # Stores from before the `loss/` names keep `train_loss` and `val_loss_history`.
+            train = client.get_metric_history(fid, TRAIN_LOSS) or client.get_metric_history(
+                fid, "train_loss"
+            )
+            val = client.get_metric_history(fid, VAL_LOSS) or client.get_metric_history(
+                fid, "val_loss_history"
+            )
             if train:
                 ax.plot(
                     [m.step for m in train],

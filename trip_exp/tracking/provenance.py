@@ -219,7 +219,7 @@ def provenance_tags(
     cfg: DictConfig, roots: list[Path], git: dict, chash: str, key: str
 ) -> dict[str, str]:
     """`roots`: the data set, then any folder of derived inputs (`input_roots`)."""
-    from trip_exp.approaches import approach_name
+    from trip_exp.approaches import run_name
 
     digests = [data_digest(r) for r in roots]
     digest = (
@@ -237,7 +237,7 @@ def provenance_tags(
         "data_digest": digest,
         "data_root": str(roots[0]),
         "seed": str(cfg.seed),
-        "approach": approach_name(cfg),  # its seeds' runs share it: group by it in the UI
+        "approach": run_name(cfg),  # its seeds' runs share it: group by it in the UI
         "fusion": cfg.fusion.name,
         "modality": cfg.modality.name,
         "model": cfg.model.name,

@@ -4,7 +4,7 @@ header: |
   trip_exp.pretraining: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the CPU
   stand-in for the paper's NYUDv2 nets. It renders its own twin rooms (the profile's
   `pretrain.rooms`), trains with conf/optimiser/adam.yaml at `profile.pretrain.lr`, keeps the
-  snapshot with the best validation mIoU, and logs a run to the experiment
+  snapshot with the lowest validation loss (its validation mIoU recorded), and logs a run to the experiment
   trip_exp-pretrain-<profile>. Experiments with model.init=twin make these nets on first use;
   this command makes one ahead of time, or into a folder of yours.
 footer: |
