@@ -203,14 +203,36 @@ def test_approx_and_wins_claims(data):
     truth, probs = data
     stats = {"I": {"good": [folds_of(truth, probs[0.6])], "noise": [folds_of(truth, probs[0.3])]}}
     paper = {"I": {"good": {m: 55.0 for m in METRICS}, "noise": {m: 51.0 for m in METRICS}}}
-    gain = evidence.evaluate_claims([claim("good", ["noise"], "approx", value=4.0)], paper, stats)
+    approx = claim("good", ["noise"], "approx", value=4.0, band=[0.0, 8.0])
+    gain = evidence.evaluate_claims([approx], paper, stats)
     assert gain[0].paper == pytest.approx(4.0)
-    assert gain[0].verdict == "contradicted"  # the gain here is far larger than 4 points
+    assert gain[0].low > 8 and gain[0].verdict == "contradicted"  # far more than 4 points
     wins = evidence.evaluate_claims(
         [claim("good", ["noise"], "wins", count=4)], paper, stats, resamples=300
     )
     assert wins[0].paper == 5 and wins[0].verdict in ("supported", "inconclusive")
     assert wins[0].per_metric["f1"][1] > 0
+
+
+@pytest.mark.parametrize(
+    ("interval", "verdict"),
+    [
+        ((2.0, 7.0), "supported"),
+        ((3.7, 11.3), "inconclusive"),
+        ((8.5, 12.0), "contradicted"),
+        ((-3.0, -0.5), "contradicted"),
+        ((-1.0, 3.0), "inconclusive"),
+    ],
+)
+def test_an_approx_claim_is_judged_against_its_band(interval, verdict):
+    """Inside (0, 8]: supported; straddling an edge: inconclusive, even when the interval
+    holds the paper's 4 points; wholly outside: contradicted."""
+    low, high = interval
+    res = {"a": {"f1": 30.0 + np.linspace(low, high, 1001)}, "b": {"f1": np.full(1001, 30.0)}}
+    pt = {"a": {"f1": 30.0 + (low + high) / 2}, "b": {"f1": 30.0}}
+    c = claim("a", ["b"], "approx", value=4.0, band=[0.0, 8.0])
+    v = evidence.judge(c, {"a": {"f1": 34.0}, "b": {"f1": 30.0}}, pt, res)
+    assert v.verdict == verdict, (v.low, v.high)
 
 
 def test_claims_file_names_known_approaches():

@@ -20,13 +20,13 @@ from omegaconf import DictConfig
 # fast path): 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none
 # job alone (the others there come from the store's own runs, or show no estimate).
 MEASURED = {
-    "cpu": {
-        "none": 0.031,
-        "early": 0.031,
-        "mid": 0.051,
-        "late_prop": 0.067,
-        "tripnet": 0.60,
-        "pretrain": 0.030,
+    "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18, the committed 3-seed `dvc repro`
+        "none": 0.037,
+        "early": 0.039,
+        "mid": 0.067,
+        "late_prop": 0.071,
+        "tripnet": 0.63,
+        "pretrain": 0.035,
     },
     "smoke": {"none": 0.019},
 }

@@ -65,6 +65,11 @@ claims:
     a: late_prop-hha
     b: [none-rgb]
     value: 4.0
+    # What "not as significant as some might expect" allows: a gain above 0 and at most twice
+    # the paper's 4 points. Supported when the interval lies inside, contradicted when it lies
+    # wholly outside, inconclusive when it straddles an edge (an equivalence test, not "the
+    # interval happens to contain 4", which a wide interval always would).
+    band: [0.0, 8.0]
   - id: late_prop_hha_best_f1
     section: VI
     words: "Of the 11 approaches tested, it achieved the highest F1-score"

@@ -14,9 +14,10 @@ one seed only the frames are resampled, and the report says that seed variance i
 measured.
 
 Verdicts (`claims.yaml` lists the claims): supported when the difference's interval lies above
-0 and it holds at every seed on its own (for `approx`, the interval also contains the paper's
-value); contradicted when the interval lies below 0 and no seed shows it (for `approx`, below 0
-or not containing the paper's value); inconclusive otherwise; withheld when an approach of the
+0 and it holds at every seed on its own (for `approx`, the interval lies inside the claim's
+`band` of allowed differences, and every seed's difference too); contradicted when the
+interval lies below 0 and no seed shows it (for `approx`, wholly outside the band and no seed
+inside); inconclusive otherwise; withheld when an approach of the
 claim did not learn (its F1 not clearly above the everything-is-trip predictor's: see
 `learned`). Beside each: at how many seeds the difference is positive, and the probability of
 improvement P(A > B) over all pairs of A's and B's seeds (ties count half).
@@ -151,6 +152,8 @@ def load_claims(path: Path = CLAIMS_FILE) -> list[dict]:
     for c in claims:
         if c["kind"] not in ("greater", "approx", "mean_greater", "wins"):
             raise ValueError(f"{path}: claim {c['id']} has unknown kind {c['kind']!r}")
+        if c["kind"] == "approx" and len(c.get("band") or ()) != 2:
+            raise ValueError(f"{path}: approx claim {c['id']} needs band: [low, high]")
     return claims
 
 
@@ -208,7 +211,7 @@ def judge(
         _seed_support(v, claim, per_seed)
     if v.seeds and v.holds < v.seeds and v.verdict == "supported":
         v.verdict = "inconclusive"  # the interval says yes, but a seed on its own says no
-    if v.verdict == "contradicted" and v.holds > 0 and claim["kind"] != "approx":
+    if v.verdict == "contradicted" and v.holds > 0:
         v.verdict = "inconclusive"
     if not_learned:
         v.verdict = "withheld"
@@ -224,16 +227,24 @@ def _judge_difference(claim, paper, point, resampled) -> Verdict:
     v.ours = float(difference(claim, point, metric))
     v.low, v.high = interval(difference(claim, resampled, metric))
     if claim["kind"] == "approx":
-        inside = v.low <= claim["value"] <= v.high
-        if v.low > 0 and inside:
+        low, high = band(claim)
+        if low < v.low and v.high <= high:
             v.verdict = "supported"
-        elif v.high < 0 or not inside:
+        elif v.high <= low or v.low > high:
             v.verdict = "contradicted"
         else:
             v.verdict = "inconclusive"
     else:
         v.verdict = "supported" if v.low > 0 else "contradicted" if v.high < 0 else "inconclusive"
     return v
+
+
+def band(claim: dict) -> tuple[float, float]:
+    """An `approx` claim's allowed differences (low, high]: `band` in claims.yaml."""
+    if "band" not in claim:
+        raise ValueError(f"claim {claim['id']}: an approx claim needs band: [low, high]")
+    low, high = (float(x) for x in claim["band"])
+    return low, high
 
 
 def _seed_support(v: Verdict, claim: dict, per_seed: dict) -> None:
@@ -253,7 +264,11 @@ def _seed_support(v: Verdict, claim: dict, per_seed: dict) -> None:
 
     margins = np.array([[margin(i, j) for j in range(n)] for i in range(n)])
     v.seeds = n
-    v.holds = int((np.diag(margins) > 0).sum())
+    if claim["kind"] == "approx":  # a seed holds it when its own difference is in the band
+        low, high = band(claim)
+        v.holds = int(((np.diag(margins) > low) & (np.diag(margins) <= high)).sum())
+    else:
+        v.holds = int((np.diag(margins) > 0).sum())
     v.p_better = float(np.mean((margins > 0) + 0.5 * (margins == 0)))
     if claim["kind"] != "wins":
         v.per_seed = [float(d) for d in np.diag(margins)]

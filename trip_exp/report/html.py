@@ -87,7 +87,11 @@ def verdict_rows(verdicts) -> list[dict]:
             if v.low is not None:
                 ours += f" [{v.low:+.1f}, {v.high:+.1f}]"
             if c["kind"] == "approx":
-                note = f"claimed ~{c['value']:+.1f}: supported only if the interval holds it"
+                low, high = c["band"]
+                note = (
+                    f"claimed ~{c['value']:+.1f}: supported only if the interval lies in "
+                    f"({low:+.0f}, {high:+.0f}]"
+                )
             elif v.paper <= 0:
                 note = "the paper's own table disagrees"
         out.append(

@@ -57,8 +57,9 @@ def claims_md(verdicts) -> str:
         "(over all pairs of their seeds). Verdict: supported (interval above 0 and holding at "
         "every seed), contradicted (below 0 and at no seed), inconclusive otherwise, withheld "
         f"when an approach of the claim did not learn (F1 not clearly above {LEARNED_RATIO:g}x "
-        "the everything-is-trip predictor's). `approx` claims must also contain the paper's "
-        "value; `wins` counts the metrics whose interval is above 0.",
+        "the everything-is-trip predictor's). An `approx` claim is supported when its interval "
+        "lies inside the differences its words allow (its band), contradicted when it lies "
+        "wholly outside; `wins` counts the metrics whose interval is above 0.",
         "",
         "| Claim | Section | Comparison | Paper | Ours [95 % CI] | Holds at | P(A > B) | Verdict |",
         "|---|---|---|---:|---:|---:|---:|---|",
@@ -74,7 +75,8 @@ def claims_md(verdicts) -> str:
             paper = f"{v.paper:+.1f}"
             ours = "" if v.ours is None else f"{v.ours:+.1f} [{v.low:+.1f}, {v.high:+.1f}]"
             if c["kind"] == "approx":
-                paper += f" (claimed ~{c['value']:+.1f})"
+                low, high = c["band"]
+                paper += f" (claimed ~{c['value']:+.1f}, allowed ({low:+.0f}, {high:+.0f}])"
             elif v.paper <= 0:
                 paper_note = " (the paper's own table disagrees)"
         holds = f"{v.holds} of {v.seeds}" if v.seeds else ""
