@@ -38,7 +38,7 @@ def tree(tmp_path_factory, cache):
     uri = f"sqlite:///{tmp}/mlflow.db"
     args = [
         "-m",
-        "fusion=late_overlay,late_prop",
+        "fusion=late_overlay,early",
         "modality=hha",
         "profile=smoke",
         f"tracking.uri={uri}",
@@ -55,14 +55,14 @@ def test_multirun_builds_the_run_tree(tree):
     # The sweep ends with its approaches side by side, the runs it added, and the UI link.
     table = tree.proc.stdout.split("sweep: 2 FINISHED", 1)[1]
     assert "F1 % [95 % interval]" in table and "everything-is-trip predictor" in table
-    assert "Late Prop. RGB-HHA" in table and "added by the sweep: none-" in table
+    assert "Early RGB-HHA" in table and "added by the sweep: none-" in table
     assert "browse: mlflow ui" in table
     client = MlflowClient(tree.uri)
     approaches = runs_of(tree.uri, "approach")
     fused = [r for r in approaches if r.data.tags["fusion"] != "none"]
     assert sorted((r.data.tags["fusion"], r.data.tags["modality"]) for r in fused) == [
+        ("early", "hha"),
         ("late_overlay", "hha"),
-        ("late_prop", "hha"),
     ]
     # late overlay ran its single-modality inputs first: colour and HHA
     singles = sorted(r.data.tags["modality"] for r in approaches if r.data.tags["fusion"] == "none")

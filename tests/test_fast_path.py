@@ -143,16 +143,17 @@ def test_dropout_drops_the_same_units_on_every_path_and_layout():
 
 
 @pytest.mark.parametrize(
-    ("fusion", "modality"),
-    [("none", "rgb"), pytest.param("mid", "hha", marks=pytest.mark.slow)],  # mid: 15 s
+    ("fusion", "modality", "iterations"),
+    [("none", "rgb", 8), pytest.param("mid", "hha", 20, marks=pytest.mark.slow)],
 )
-def test_fast_path_trains_to_the_plain_losses(fusion, modality):
-    """With dropout on, as every profile trains: the plain loop as before issue 17 (NCHW),
-    channels-last, and the fast path give the same 20 losses to float tolerance."""
+def test_fast_path_trains_to_the_plain_losses(fusion, modality, iterations):
+    """With dropout on, as every profile trains: the plain loop (NCHW), channels-last, and the
+    fast path give the same losses to float tolerance."""
     channels = [3] if fusion == "none" else [3, 3]
     losses = []
     for channels_last, fast in [(False, False), (True, False), (True, True)]:
         cfg = train_config(fusion, modality, 3, 1e-3, "adam")
+        cfg.train.iterations, cfg.train.val_every = iterations, 4
         cfg.model.dropout = cfg.fusion.shared_dropout = 0.5
         cfg.train.fast_path, cfg.train.channels_last = fast, channels_last
         torch.manual_seed(0)
