@@ -160,6 +160,8 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     for seed, f1 in ((0, 0.40), (1, 0.44), (2, 0.48)):
         add_run(tracker, "none", "hha", f1, val_loss=0.2 + seed / 100, seed=seed, lr=1)
     add_run(tracker, "none", "hha", 0.9, val_loss=0.22, lr=2)  # another point, higher mean loss
+    for seed in range(3):  # Table II's HHA row
+        add_run(tracker, "none", "hha", 0.6, val_loss=0.2, folds="ground_floor", seed=seed)
     out = tmp_path / "r"
     assert report_main(["--tracking-uri", uri, "--experiment", "seeds", "--out", str(out)]) == 0
     row = next(line for line in (out / "table1.md").read_text().splitlines() if "| HHA |" in line)
@@ -173,6 +175,8 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     assert report.data.params["seeds"] == "3"
     assert report.data.metrics["f1.none-hha"] == pytest.approx(0.44)
     assert report.data.metrics["f1_sd.none-hha"] == pytest.approx(0.04)  # the seeds' spread
+    # Table II's HHA row is named apart, as its runs are, and does not overwrite Table I's.
+    assert report.data.metrics["f1.none-hha:ground_floor"] == pytest.approx(0.6)
     pooled = report.data.tags["runs.none-hha"].split(",")
     assert len(pooled) == 3 and report.info.status == "FINISHED"
     logged = {a.path for a in client.list_artifacts(report.info.run_id)}

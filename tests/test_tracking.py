@@ -95,7 +95,7 @@ def test_store_failures_become_one_line_naming_the_store():
 
 
 def test_the_dry_run_plan_of_a_combining_approach_names_its_sources(tmp_path):
-    from trip_exp.app.plan import job_plan
+    from trip_exp.app.plan import MEASURED, job_plan
 
     store = f"tracking.uri=sqlite:///{tmp_path}/none.db"  # no store: nothing finished
     cfg = composed("fusion=late_overlay", "modality=hha", "profile=cpu", store, "model.init=msra")
@@ -109,7 +109,7 @@ def test_the_dry_run_plan_of_a_combining_approach_names_its_sources(tmp_path):
     # Another job of the sweep runs them already: counted there, not here.
     planned = {config_hash(source_config(cfg, "none", m)) for m in ("rgb", "hha")}
     lines, seconds, _ = job_plan(cfg, planned)
-    assert seconds == 0 and len(lines) == 1
+    assert seconds == MEASURED["cpu"]["job"] and len(lines) == 1  # its own job's cost only
 
 
 def test_the_dry_run_plan_estimates_from_the_measured_rates(tmp_path):
@@ -118,8 +118,32 @@ def test_the_dry_run_plan_estimates_from_the_measured_rates(tmp_path):
     store = f"tracking.uri=sqlite:///{tmp_path}/none.db"
     cfg = composed("fusion=mid", "modality=d", "profile=cpu", store, "model.init=msra")
     lines, seconds, _ = job_plan(cfg, set())
-    assert seconds == pytest.approx(MEASURED["cpu"]["mid"] * int(cfg.train.iterations) * 4)
+    training = MEASURED["cpu"]["mid"] * int(cfg.train.iterations) * 4
+    assert seconds == pytest.approx(training + MEASURED["cpu"]["job"])
     assert "mid-d: 4 fold(s) x 600 iterations" in lines[0]
+
+
+@pytest.mark.parametrize("sweep", ["table1", "table2"])
+def test_every_smoke_job_and_net_gets_an_estimate(sweep, tmp_path, monkeypatch):
+    """On an empty store and cache the dry run estimates every job and pretrained net of a
+    smoke sweep from `MEASURED` (nothing says "no measurement", no job "~0 s")."""
+    from omegaconf import OmegaConf
+
+    from trip_exp.app.plan import job_plan
+    from trip_exp.config import PROJECT_ROOT
+
+    monkeypatch.setenv("TRIP_EXP_DATA", str(tmp_path / "cache"))
+    store = f"tracking.uri=sqlite:///{tmp_path}/none.db"
+    params = OmegaConf.load(PROJECT_ROOT / "sweeps" / f"{sweep}.yaml").hydra.sweeper.params
+    planned: set[str] = set()
+    said = []
+    for name in str(params["+approach"]).split(","):
+        cfg = composed(f"+approach={name}", store, "model.init=twin")
+        lines, seconds, _ = job_plan(cfg, planned)
+        said += lines
+        assert seconds is not None and seconds >= 1, (name, lines)
+    assert not any("no measurement" in line or "~0 s" in line for line in said), said
+    assert any("pretrains the" in line for line in said)
 
 
 def test_the_pretraining_experiment_has_its_own_description_and_metric(tmp_path):

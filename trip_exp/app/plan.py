@@ -17,8 +17,11 @@ from omegaconf import DictConfig
 
 # Seconds per training iteration (validation included) of each approach, and per pretraining
 # iteration, as `dvc repro` measured them for the committed results (channels-last and the
-# fast path): 2-core CPU, two jobs side by side with 1 thread each. smoke: a fusion=none
-# job alone (the others there come from the store's own runs, or show no estimate).
+# fast path): 2-core CPU, two jobs side by side with 1 thread each; smoke: `+sweep=table1` and
+# `+sweep=table2` one job at a time on a fresh cache. `job`: what a job costs beyond its
+# training (starting, test predictions, scoring, logging), `pretrain_net` the same for one
+# pretrained net (rendering its rooms), from the same runs' wall times. The store's own runs
+# on this host replace the rates (`measured_rate`).
 MEASURED = {
     "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18, the committed 3-seed `dvc repro`
         "none": 0.037,
@@ -27,8 +30,19 @@ MEASURED = {
         "late_prop": 0.071,
         "tripnet": 0.63,
         "pretrain": 0.035,
+        "job": 10.0,
+        "pretrain_net": 5.0,
     },
-    "smoke": {"none": 0.019},
+    "smoke": {  # the same machine and day
+        "none": 0.025,
+        "early": 0.023,
+        "mid": 0.037,
+        "late_prop": 0.040,
+        "tripnet": 0.28,
+        "pretrain": 0.025,
+        "job": 4.0,
+        "pretrain_net": 2.0,
+    },
 }
 
 
@@ -97,7 +111,7 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
             s = training_seconds(single, folds)
             seconds = None if s is None or seconds is None else seconds + s
             lines.append(f"first runs fusion={fusion} modality={modality}: {estimate(s)}")
-        return lines, seconds, "run"
+        return lines, add(seconds, overhead(cfg, "job")), "run"
     s = training_seconds(cfg, folds)
     its = int(cfg.train.iterations)
     lines.append(f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}")
@@ -138,9 +152,21 @@ def fold_count(cfg: DictConfig) -> int:
     return len(make_folds(discover(root, cfg.data.get("hha_root")), "all", 0.1, 0))
 
 
+def overhead(cfg: DictConfig, what: str) -> float:
+    """`MEASURED`'s cost of a job or a pretrained net beyond its training, 0 if unmeasured."""
+    return MEASURED.get(cfg.profile.name, {}).get(what, 0.0)
+
+
+def add(seconds: float | None, more: float) -> float | None:
+    return None if seconds is None else seconds + more
+
+
 def training_seconds(cfg: DictConfig, folds: int) -> float | None:
+    """One job's training over its folds and its fixed cost (`overhead`)."""
     rate = seconds_per_iteration(cfg)
-    return None if rate is None else rate * int(cfg.train.iterations) * folds
+    return add(
+        None if rate is None else rate * int(cfg.train.iterations) * folds, overhead(cfg, "job")
+    )
 
 
 def seconds_per_iteration(cfg: DictConfig) -> float | None:
@@ -199,7 +225,7 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     planned.update(f"pretrain-{m}" for m in missing)
     rate = pretraining_rate(cfg)
     its = int(cfg.profile.pretrain.iterations)
-    seconds = None if rate is None else rate * its * len(missing)
+    seconds = None if rate is None else (rate * its + overhead(cfg, "pretrain_net")) * len(missing)
     return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
 
 

@@ -186,7 +186,7 @@ def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
         "uri": uri if link is None else link,
         "runs": [
             {
-                "row": " ".join(r.label),
+                "row": r.title,
                 "ids": [
                     {
                         "id": x.info.run_id,

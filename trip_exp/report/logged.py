@@ -54,7 +54,7 @@ def _log_report(client, rid: str, verdicts, tmp: Path, rows: list[Row]) -> None:
     client.log_param(rid, "seeds", seed_counts(rows))
     for r in rows:  # the runs pooled into each row, its seeds'
         if r.seeds:
-            client.set_tag(rid, f"runs.{r.key}", ",".join(x.info.run_id for x in r.seeds))
+            client.set_tag(rid, f"runs.{key_of(r)}", ",".join(x.info.run_id for x in r.seeds))
     for v in verdicts:
         client.set_tag(rid, f"claim.{v.claim['id']}", v.verdict)
         if v.seeds:
@@ -75,10 +75,17 @@ def _log_report(client, rid: str, verdicts, tmp: Path, rows: list[Row]) -> None:
         client.log_artifact(rid, str(fig))
     # The headline numbers, findable in the runs table: each row's F1 (seed mean, a fraction
     # like every run's metrics).
-    headline = {f"f1.{r.key}": r.ours("f1") / 100 for r in rows if r.ours("f1") is not None}
-    headline |= {f"f1_sd.{r.key}": r.spread("f1") / 100 for r in rows if r.spread("f1") is not None}
+    headline = {f"f1.{key_of(r)}": r.ours("f1") / 100 for r in rows if r.ours("f1") is not None}
+    headline |= {
+        f"f1_sd.{key_of(r)}": r.spread("f1") / 100 for r in rows if r.spread("f1") is not None
+    }
     for key, value in headline.items():
         client.log_metric(rid, key, value)
+
+
+def key_of(row: Row) -> str:
+    """The row's name in MLflow keys, which allow no "@": `none-hha:ground_floor`."""
+    return row.name.replace("@", ":")
 
 
 def table_columns(rows: list[Row]) -> dict[str, list]:

@@ -40,6 +40,28 @@ class Row:
         return base + "".join(f".{k.split('.', 1)[1]}_{v}" for k, v in self.variant)
 
     @property
+    def own_table(self) -> bool:
+        """Whether the row is in its approach's table (Table II's colour and HHA rows are not)."""
+        from trip_exp.approaches import get
+
+        return get(self.fusion).table == self.table
+
+    @property
+    def name(self) -> str:
+        """`key`, with the folds where they are not its approach's table's: unique across
+        both tables, as the approach runs are named (`none-hha@ground_floor`)."""
+        if self.own_table:
+            return self.key
+        folds = {table: f for f, table in folds_tables().items()}[self.table]
+        return f"{self.key}@{folds}"
+
+    @property
+    def title(self) -> str:
+        """The row's label as one string, its table named where it is not its approach's."""
+        text = " ".join(self.label)
+        return text if self.own_table else f"{text} (Table {self.table})"
+
+    @property
     def label(self) -> tuple[str, str]:
         from trip_exp.approaches import get
 

@@ -14,7 +14,7 @@ def seed_counts(rows: list[Row]) -> str:
 
 
 def not_learned(rows: list[Row]) -> list[str]:
-    return [" ".join(r.label) for r in rows if r.learned is False]
+    return [r.title for r in rows if r.learned is False]
 
 
 def seeds_note(rows: list[Row]) -> str:

@@ -66,6 +66,13 @@ def environment_note(repo: Path) -> str | None:
 
 
 def main() -> int:
+    import argparse
+
+    argparse.ArgumentParser(
+        prog="python -m trip_exp.tools.check_results",
+        description="Exit 0 when every stage of dvc.yaml matches dvc.lock (results/ are the "
+        "committed code's), 1 naming the stale stages; run it in the repository's root.",
+    ).parse_args()
     repo = Path.cwd()
     stale = stale_stages(repo)
     if (note := environment_note(repo)) is not None:
