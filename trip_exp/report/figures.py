@@ -93,6 +93,14 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
     def named(sel):
         return {" ".join(r.label): curves[r.key] for r in sel}
 
+    def paired(sel):
+        """One colour per fusion, solid for RGB-D and dashed for RGB-HHA: pairs read at once."""
+        fusions = list(dict.fromkeys(r.fusion for r in sel))
+        colour = {f: plots.PALETTE[i % len(plots.PALETTE)] for i, f in enumerate(fusions)}
+        return {
+            " ".join(r.label): (colour[r.fusion], "--" if r.modality == "hha" else "-") for r in sel
+        }
+
     made = []
     specs = [
         (
@@ -118,7 +126,7 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
     for name, make, sel, title in specs:
         if not sel:
             continue
-        extra = {}
+        extra = {"styles": paired(sel)} if name != "fig_pr_nonfusion" else {}
         if make is plots.precision_recall and floor is not None:
             extra["trivial"] = floor["precision"] / 100
         made += save_figure(make(named(sel), title=title, **extra), out / name)

@@ -31,10 +31,16 @@ def _figure(title: str) -> tuple[Figure, plt.Axes]:
     return fig, ax
 
 
-def _curve_figure(series: dict[str, Curves], x: str, y: str, title: str, legend: str) -> Figure:
+Styles = dict[str, tuple[str, str]]  # curve label -> (colour, line style)
+
+
+def _curve_figure(
+    series: dict[str, Curves], x: str, y: str, title: str, legend: str, styles: Styles | None
+) -> Figure:
     fig, ax = _figure(title)
     for n, (label, c) in enumerate(series.items()):
         colour, style = PALETTE[n % len(PALETTE)], STYLES[n // len(PALETTE) % len(STYLES)]
+        colour, style = (styles or {}).get(label, (colour, style))
         # The max-F1 circle drawn by the curve's own artist, so the legend shows it too.
         ax.plot(
             100 * c[x],
@@ -68,11 +74,14 @@ LABELS = {
 
 
 def precision_recall(
-    series: dict[str, Curves], title: str = "Precision-recall", trivial: float | None = None
+    series: dict[str, Curves],
+    title: str = "Precision-recall",
+    trivial: float | None = None,
+    styles: Styles | None = None,
 ) -> Figure:
     """`trivial`: the everything-is-trip predictor's precision (a fraction), drawn as the
-    line every curve should stand above."""
-    fig = _curve_figure(series, "recall", "precision", title, "upper right")
+    line every curve should stand above. `styles`: a colour and line style per curve."""
+    fig = _curve_figure(series, "recall", "precision", title, "upper right", styles)
     if trivial is not None:
         ax = fig.axes[0]
         ax.axhline(100 * trivial, color="0.4", ls="-.", lw=1, label="everything trip")
@@ -80,8 +89,12 @@ def precision_recall(
     return fig
 
 
-def iou_vs_detection(series: dict[str, Curves], title: str = "Trip IoU vs object detection"):
-    return _curve_figure(series, "trip_obj_det", "trip_iou", title, "upper left")
+def iou_vs_detection(
+    series: dict[str, Curves],
+    title: str = "Trip IoU vs object detection",
+    styles: Styles | None = None,
+):
+    return _curve_figure(series, "trip_obj_det", "trip_iou", title, "upper left", styles)
 
 
 def curves_csv(curves: Curves) -> str:
