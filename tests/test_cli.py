@@ -328,8 +328,8 @@ def test_a_slurm_launcher_without_slurm_says_what_to_do_in_one_line(tmp_path):
 
 
 def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_path):
-    """The smoke profile has no committed pretraining figure: the store's finished
-    pretraining runs of the profile on this host give it (any experiment)."""
+    """The store's finished pretraining runs of the profile on this host (any experiment)
+    replace the committed figure."""
     import platform
 
     from mlflow import MlflowClient
@@ -339,7 +339,9 @@ def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_pa
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", ["profile=smoke", f"tracking.uri={uri}"])
-    assert pretraining_rate(cfg) is None  # no store, no committed figure
+    from trip_exp.app.plan import MEASURED
+
+    assert pretraining_rate(cfg) == MEASURED["smoke"]["pretrain"]  # no store: the committed one
     client = MlflowClient(uri)
     exp = client.create_experiment("trip_exp-pretrain-smoke")
     for seconds, host, status in (

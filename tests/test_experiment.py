@@ -105,6 +105,7 @@ def test_repeating_the_multirun_adds_no_runs(tree):
     assert len(runs_of(tree.uri)) == before
 
 
+@pytest.mark.slow  # 8 s; the fast suite expands Table I, Table II and early fusion's grid
 def test_grid_mid_launches_sixteen_jobs():
     proc = app(
         "+sweep=grid_mid",

@@ -98,7 +98,11 @@ def twin(tmp_path_factory):
     return root, hha
 
 
-@pytest.mark.parametrize("stage", sorted(PROBES))
+@pytest.mark.parametrize(
+    "stage",
+    # TripNet's probe (10 s) is the slow suite's: the two fused stages cover the shared code.
+    [pytest.param(s, marks=pytest.mark.slow) if s == "table2" else s for s in sorted(PROBES)],
+)
 def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
     """What an experiment stage's job imports is its deps or plumbing: an approach's job
     imports no other approach's module."""
