@@ -108,11 +108,11 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
             if (run := finished(single)) is not None:
                 lines.append(f"uses {key}: finished as run {run}")
                 continue
-            s = training_seconds(single, folds)
+            s = job_seconds(single, folds)
             seconds = None if s is None or seconds is None else seconds + s
             lines.append(f"first runs fusion={fusion} modality={modality}: {estimate(s)}")
         return lines, add(seconds, overhead(cfg, "job")), "run"
-    s = training_seconds(cfg, folds)
+    s = job_seconds(cfg, folds)
     its = int(cfg.train.iterations)
     lines.append(f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}")
     p = pretraining_seconds(cfg, planned)
@@ -161,7 +161,7 @@ def add(seconds: float | None, more: float) -> float | None:
     return None if seconds is None else seconds + more
 
 
-def training_seconds(cfg: DictConfig, folds: int) -> float | None:
+def job_seconds(cfg: DictConfig, folds: int) -> float | None:
     """One job's training over its folds and its fixed cost (`overhead`)."""
     rate = seconds_per_iteration(cfg)
     return add(
