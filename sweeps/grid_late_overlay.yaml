@@ -11,6 +11,8 @@ hydra:
       optimiser.lr_choice: ${oc.select:grids.${grid}.lr_choice,${optimiser.lr_choice}}
       optimiser.final_lr_mult: ${oc.select:grids.${grid}.final_lr_mult,${optimiser.final_lr_mult}}
 grids:
+  default:  # the `none` stage's default point: late overlay combines those nets
+    lr_choice: low
   paper:
     lr_choice: "high,low"
     final_lr_mult: "5,10"

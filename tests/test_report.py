@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,7 +16,7 @@ import yaml
 
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.report.build import main as report_main
-from trip_exp.scoring.metrics import THRESHOLDS
+from trip_exp.scoring.metrics import THRESHOLDS, UNIT_TAG, in_percent
 from trip_exp.tracking.plots import curves_csv
 from trip_exp.tracking.runs import Tracker
 
@@ -46,7 +47,10 @@ def add_run(
     seed=0,
     lr=None,
     params=None,
+    unit="percent",
 ):
+    """An approach run as the pipeline logs one (metrics in percent, tagged so), or as stores
+    from before the unit tag hold them (`unit="fraction"`); values are given as fractions."""
     tags = {
         "seed": str(seed),
         "level": "approach",
@@ -58,7 +62,8 @@ def add_run(
         "data_digest": "abc",
         "mlflow.source.git.commit": "123",
         "threshold": "0.4",
-    }
+    } | ({UNIT_TAG: "percent"} if unit == "percent" else {})
+    scale = 100 if unit == "percent" else 1
     name = "tripnet" if model == "tripnet" else f"{fusion}-{modality}"
     with tracker.run(name, tags) as run_id:
         tracker.client.log_param(run_id, "optimiser.lr", str(lr if lr is not None else val_loss))
@@ -68,16 +73,43 @@ def add_run(
         tracker.log_metrics(
             run_id,
             {
-                "precision": 0.3,
-                "recall": 0.6,
-                "f1": f1,
-                "trip_iou": 0.2,
-                "trip_obj_det": 0.7,
+                "precision": 0.3 * scale,
+                "recall": 0.6 * scale,
+                "f1": f1 * scale,
+                "trip_iou": 0.2 * scale,
+                "trip_obj_det": 0.7 * scale,
                 "val_loss": val_loss,
             },
         )
-        tracker.client.log_text(run_id, curves_csv(fake_curves(f1)), "curves.csv")
+        curves = fake_curves(f1)
+        curves = in_percent(curves) if unit == "percent" else curves
+        tracker.client.log_text(run_id, curves_csv(curves), "curves.csv")
     return run_id
+
+
+def test_a_store_of_fractions_gives_the_same_report_as_one_of_percent(tmp_path):
+    """Runs tagged `metric_unit: percent` (what the pipeline logs) and older runs that hold
+    fractions give the same tables and curves."""
+    out = {}
+    for unit in ("percent", "fraction"):
+        uri = f"sqlite:///{tmp_path}/{unit}.db"
+        tracker = Tracker(uri, "units")
+        for seed, f1 in ((0, 0.40), (1, 0.44)):
+            add_run(tracker, "none", "hha", f1, val_loss=0.2, seed=seed, unit=unit)
+        out[unit] = tmp_path / unit
+        argv = ["--tracking-uri", uri, "--experiment", "units", "--out", str(out[unit])]
+        assert report_main(argv) == 0
+
+    def text(unit, name):  # the run ids differ
+        return re.sub(r"\b[0-9a-f]{8,32}\b", "<id>", (out[unit] / name).read_text())
+
+    for name in ("table1.md", "table1.csv", "curves/table1-none-hha.csv"):
+        assert text("percent", name) == text("fraction", name), name
+    lines = (out["percent"] / "table1.md").read_text().splitlines()
+    row = next(line for line in lines if "| HHA |" in line)
+    assert "**42.0** ± 2.8" in row
+    header, first = (out["percent"] / "curves/table1-none-hha.csv").read_text().splitlines()[:2]
+    assert header.startswith("threshold,precision") and float(first.split(",")[2]) == 100.0
 
 
 def test_report_tables_select_by_validation_loss(tmp_path, capsys):
@@ -173,10 +205,11 @@ def test_seeds_of_one_grid_point_are_pooled(tmp_path):
     exp = client.get_experiment_by_name("seeds")
     (report,) = client.search_runs([exp.experiment_id], "tags.level = 'report'")
     assert report.data.params["seeds"] == "3"
-    assert report.data.metrics["f1.none-hha"] == pytest.approx(0.44)
-    assert report.data.metrics["f1_sd.none-hha"] == pytest.approx(0.04)  # the seeds' spread
+    assert report.data.tags[UNIT_TAG] == "percent"  # like every run's metrics
+    assert report.data.metrics["f1.none-hha"] == pytest.approx(44.0)
+    assert report.data.metrics["f1_sd.none-hha"] == pytest.approx(4.0)  # the seeds' spread
     # Table II's HHA row is named apart, as its runs are, and does not overwrite Table I's.
-    assert report.data.metrics["f1.none-hha:ground_floor"] == pytest.approx(0.6)
+    assert report.data.metrics["f1.none-hha:ground_floor"] == pytest.approx(60.0)
     pooled = report.data.tags["runs.none-hha"].split(",")
     assert len(pooled) == 3 and report.info.status == "FINISHED"
     logged = {a.path for a in client.list_artifacts(report.info.run_id)}

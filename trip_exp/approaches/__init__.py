@@ -104,17 +104,27 @@ def check_choices(chosen: dict[str, list[str]]) -> None:
                     check_approach(fusion, modality, model)
 
 
+def approach_key(name: str, modality: str) -> str:
+    """`tripnet` (an approach with its modality fixed) or `<fusion>-<modality>`: the key that
+    an approach's seeds share, in MLflow and in the report."""
+    approach = get(name)
+    return approach.name if approach.fixed else f"{approach.name}-{modality}"
+
+
+def named_apart(key: str, name: str, table: str, folds: str) -> str:
+    """`key` on the folds of `table`, with the folds' name where they are not those of the
+    approach's own table (Table II's colour and HHA nets: `none-rgb@ground_floor`), so no
+    name is shared across tables."""
+    return key if table == get(name).table else f"{key}@{folds}"
+
+
 def approach_name(cfg) -> str:
-    """`tripnet` or `<fusion>-<modality>`: the approach's key, shared by its seeds' runs."""
-    approach = of(cfg)
-    return approach.name if approach.fixed else f"{approach.name}-{cfg.modality.name}"
+    return approach_key(of(cfg).name, cfg.modality.name)
 
 
 def run_name(cfg) -> str:
-    """The approach run's name in MLflow: its key, and the folds where they are not those of
-    its table (Table II's colour and HHA nets: `none-rgb@ground_floor`)."""
-    name = approach_name(cfg)
-    return name if cfg.folds.table == of(cfg).table else f"{name}@{cfg.folds.name}"
+    """The approach run's name in MLflow (`named_apart`)."""
+    return named_apart(approach_name(cfg), of(cfg).name, cfg.folds.table, cfg.folds.name)
 
 
 def input_channels(cfg) -> list[int]:

@@ -18,10 +18,7 @@ from trip_exp.data import discover
 from trip_exp.data.folds import Fold
 from trip_exp.locking import named_lock
 from trip_exp.progress import eta
-from trip_exp.scoring.metrics import (
-    METRICS,
-    operating_points,
-)
+from trip_exp.scoring.metrics import METRICS, UNIT_TAG, in_percent, operating_points
 from trip_exp.training.stacked import stacks_folds
 
 from .fold import fold_result, load, run_fold, run_folds_stacked, start_weights, trivial
@@ -70,18 +67,14 @@ def source_runs(cfg, approach: Approach, tracker, overrides, progress, roots):
     for role, (fusion, modality) in approach.sources(cfg.modality.name).items():
         source = source_config(cfg, fusion, modality)
         key = resume_key(source, roots)
-        # Parallel jobs may need the same source run: one trains it, the others wait.
-        with named_lock(f"single-{key}"):
+        parent = tracker.finished_run(key)
+        if parent is None:  # `run` takes the source's lock: a sweep's own job may be on it
+            print(f"{run_name(cfg)}: running fusion={fusion} modality={modality} first")
+            extra = [*overrides, f"fusion={fusion}", f"modality={modality}"]
+            outcome = run(source, extra, progress)
+            if outcome.status not in ("FINISHED", "SKIPPED"):
+                raise RuntimeError(f"fusion={fusion} modality={modality} ended {outcome.status}")
             parent = tracker.finished_run(key)
-            if parent is None:
-                print(f"{run_name(cfg)}: running fusion={fusion} modality={modality} first")
-                extra = [*overrides, f"fusion={fusion}", f"modality={modality}"]
-                outcome = run(source, extra, progress)
-                if outcome.status not in ("FINISHED", "SKIPPED"):
-                    raise RuntimeError(
-                        f"fusion={fusion} modality={modality} ended {outcome.status}"
-                    )
-                parent = tracker.finished_run(key)
         val_losses.append(parent.data.metrics.get("val_loss", np.nan))
         for child in tracker.children(parent.info.run_id):
             if child.info.status == "FINISHED":
@@ -115,7 +108,8 @@ def description(cfg: DictConfig, folds: list[Fold]) -> str:
         f'{what}.\n\nReproduces Table {cfg.folds.table}, row "{row}", of McMahon et al., RA-L 2017 '
         f"(profile `{cfg.profile.name}`, data `{cfg.data.name}`). {len(folds)} fold(s), "
         f"test floors: {', '.join(f.name for f in folds)}. Metrics are fold-averaged at the "
-        "max-F1 threshold; `trivial_*` is the everything-is-trip predictor on the same frames."
+        "max-F1 threshold, in percent; `trivial_*` is the everything-is-trip predictor on the same "
+        "frames."
     )
 
 
@@ -158,7 +152,10 @@ class Job:
         self.done[result.fold.name] = result
         f1 = result.points["max_f1"]["f1"]
         left = eta(time.monotonic() - self.started, len(self.done), len(self.folds))
-        when = "trained stacked with the others" if stacked else f"job ETA {left}"
+        if not self.approach.trains:
+            when = "combined from its sources' saved predictions"
+        else:
+            when = "trained stacked with the others" if stacked else f"job ETA {left}"
         print(f"{desc}: max F1 {100 * f1:.1f}% ({when})", flush=True)
 
 
@@ -175,29 +172,26 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     tracker = Tracker(tracking_uri(cfg), experiment_name(cfg))
     roots = input_roots(cfg, root)
     key = resume_key(cfg, roots)  # config, data, code and weights: any change is a new run
+    job = Job(cfg, approach, name, tracker, folds, samples, root, roots, tuple(overrides),
+              progress, weights)  # fmt: skip
+    # Two jobs of one sweep may need the same run (a `none` net and late overlay, which reads
+    # it): one trains it while the other waits, then finds it finished.
+    with named_lock(f"run-{key}"):
+        return resumed_or_tracked(job, key)
+
+
+def resumed_or_tracked(job: Job, key: str) -> ApproachOutcome:
     previous = None
-    if cfg.resume:
-        done = tracker.finished_run(key)
+    if job.cfg.resume:
+        done = job.tracker.finished_run(key)
         if done is not None:
-            print(f"{name}: already finished as run {done.info.run_id} (resume=false reruns it)")
+            run_id = done.info.run_id
+            print(f"{job.name}: already finished as run {run_id} (resume=false reruns it)")
             return ApproachOutcome("SKIPPED", done.info.run_id)
         # A stopped job of the same approach, data and code (preempted, requeued, cancelled):
         # continue its run and keep the folds it finished.
-        previous = tracker.unfinished_run(key)
-    show_plan(cfg, root, folds)
-    job = Job(
-        cfg,
-        approach,
-        name,
-        tracker,
-        folds,
-        samples,
-        root,
-        roots,
-        tuple(overrides),
-        progress,
-        weights,
-    )
+        previous = job.tracker.unfinished_run(key)
+    show_plan(job.cfg, job.root, job.folds)
     return tracked(job, key, previous)
 
 
@@ -207,6 +201,7 @@ def tracked(job: Job, key: str, previous) -> ApproachOutcome:
     cfg, tracker = job.cfg, job.tracker
     chash = config_hash(cfg)
     tags = provenance_tags(cfg, job.roots, git := git_state(), chash, key) | {"level": "approach"}
+    tags[UNIT_TAG] = "percent"  # its fold runs' too: they start from these tags
     tags |= weight_tags(job.weights)
     tags["mlflow.note.content"] = description(cfg, job.folds)
     outcome = ApproachOutcome("RUNNING", experiment_id=tracker.experiment_id)
@@ -313,7 +308,7 @@ def summarise(job: Job, run_id: str, outcome: ApproachOutcome, source_val) -> No
     values |= {f"f1.{r.fold.name}": r.points["max_f1"]["f1"] for r in results}
     outcome.trivial = {m: float(np.mean([r.trivial[m] for r in results])) for m in METRICS}
     values |= {f"trivial_{m}": v for m, v in outcome.trivial.items()}  # the fold average
-    tracker.log_metrics(run_id, values)
+    tracker.log_metrics(run_id, in_percent(values))
     tracker.client.set_tag(run_id, "threshold", f"{outcome.points['max_f1']['threshold']:.4f}")
     series = {r.fold.name: r.curves for r in results} | {"mean": mean}
     log_curves(tracker, run_id, mean, series, job.name)

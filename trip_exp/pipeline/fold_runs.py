@@ -1,6 +1,6 @@
-"""What a fold run logs to MLflow (metrics at the max-F1 point and at 0.5, curves and their
-figures, test predictions, per-frame counts, its frames as dataset inputs) and what a rerun
-reads back from it (a finished fold, a single-modality net's predictions)."""
+"""What a fold run logs to MLflow (its max-F1 metrics, a table of its operating points, curves
+and their figures, test predictions, per-frame counts, its frames as dataset inputs) and what
+a rerun reads back from it (a finished fold, a single-modality net's predictions)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from trip_exp.data.folds import Fold
-from trip_exp.scoring.metrics import METRICS, operating_points, scores_of
+from trip_exp.scoring.metrics import METRICS, in_percent, operating_points, scores_of
 from trip_exp.tracking.runs import temp_dir
 from trip_exp.training.loop import TrainResult
 
@@ -28,9 +28,12 @@ class FoldResult:
 
 
 def operating_table(points: dict[str, dict[str, float]], trivial: dict[str, float]) -> dict:
-    """The fold's operating points as one table (`operating_points.json`): the max-F1 point,
-    the point at 0.5 and the everything-is-trip predictor, with their thresholds."""
-    rows = {"max F1": points["max_f1"], "at 0.5": points["at_0.5"], "everything trip": trivial}
+    """The fold's operating points as one table (`operating_points.json`, percent): the max-F1
+    point, the point at 0.5 and the everything-is-trip predictor, with their thresholds."""
+    # The everything-is-trip predictor is the curves' threshold-0 point: every score is >= 0.
+    everything = {"threshold": 0.0} | trivial
+    rows = {"max F1": points["max_f1"], "at 0.5": points["at_0.5"], "everything trip": everything}
+    rows = {name: in_percent(row) for name, row in rows.items()}
     keys = ["threshold", *METRICS]
     return {"point": list(rows)} | {
         k: [r.get(k, float("nan")) for r in rows.values()] for k in keys
@@ -46,12 +49,12 @@ def point_metrics(points: dict[str, dict[str, float]]) -> dict[str, float]:
 
 
 def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
-    """`curves.csv` and the `curves` table of `curves`, and the two figures of every curve
-    set in `series`."""
+    """`curves.csv` and the `curves` table of `curves` (percent), and the two figures of every
+    curve set in `series`."""
     from trip_exp.tracking import plots
 
-    tracker.client.log_text(run_id, plots.curves_csv(curves), "curves.csv")
-    tracker.log_table(run_id, curves, "curves")
+    tracker.client.log_text(run_id, plots.curves_csv(in_percent(curves)), "curves.csv")
+    tracker.log_table(run_id, in_percent(curves), "curves")
     for name, make in (
         ("pr_curve.png", plots.precision_recall),
         ("iou_vs_obj_det.png", plots.iou_vs_detection),
@@ -63,8 +66,8 @@ def log_curves(tracker, run_id: str, curves, series: dict, title: str) -> None:
 
 def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
     """A fold's metrics (its losses are logged live: `Tracker.live_losses`), curves and
-    predictions. Its metrics are the max-F1 point's and the validation loss, the runs table's
-    columns; the other operating points are a table, not a chart each."""
+    predictions. Its metrics are the max-F1 point's (percent) and the validation loss, the runs
+    table's columns; the other operating points are a table, not a chart each."""
     values = {m: v for m, v in result.points["max_f1"].items() if m != "threshold"}
     tracker.log_table(run_id, operating_table(result.points, result.trivial), "operating_points")
     tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
@@ -72,7 +75,7 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         t = result.training
         values |= {"val_loss": t.best_val_loss, "train_seconds": t.seconds}
         tracker.client.set_tag(run_id, "best_iteration", str(t.best_iteration))
-    tracker.log_metrics(run_id, values)
+    tracker.log_metrics(run_id, in_percent(values))
     name = result.fold.name
     log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
     with temp_dir() as tmp:

@@ -181,6 +181,7 @@ def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
 
     return {
         "level": "pretrain",
+        "metric_unit": "percent",  # its IoUs, like every run's metrics (scoring.metrics.UNIT_TAG)
         "modality": modality,
         "profile": cfg.profile.name,
         "config_hash": spec_hash(s),
@@ -235,10 +236,11 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
             "spec": s,
             "mlflow_run": run_id,
         }
-        metrics = {"val_miou": miou, "val_loss": result.best_val_loss}
+        metrics = {"val_miou": 100 * miou, "val_loss": result.best_val_loss}
         tracker.log_metrics(run_id, metrics | {"train_seconds": result.seconds})
         tracker.client.set_tag(run_id, "best_iteration", str(result.best_iteration))
-        tracker.log_metrics(run_id, {f"val_iou.{c}": v for c, v in record["val_iou"].items()})
+        iou = {f"val_iou.{c}": 100 * v for c, v in record["val_iou"].items()}
+        tracker.log_metrics(run_id, iou)
         _save(tracker, run_id, model, record, Path(out))
     print(
         f"pretrained {modality}: val mIoU {100 * miou:.1f}% over {len(CLASSES)} classes, best "

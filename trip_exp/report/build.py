@@ -74,10 +74,14 @@ def load_runs(uri: str, experiment: str):
 # --- curves and figures ------------------------------------------------------------------------
 
 
-def read_curves(client, run_id: str, tmp: Path) -> dict[str, np.ndarray]:
-    path = Path(client.download_artifacts(run_id, "curves.csv", str(tmp)))
+def read_curves(client, run, tmp: Path) -> dict[str, np.ndarray]:
+    """A run's logged curves as fractions (the figures' and the evidence's unit)."""
+    from .tables import in_percent
+
+    path = Path(client.download_artifacts(run.info.run_id, "curves.csv", str(tmp)))
     data = np.genfromtxt(path, delimiter=",", names=True)
-    return {name: np.asarray(data[name]) for name in data.dtype.names}
+    scale = 0.01 if in_percent(run) else 1.0
+    return {n: np.asarray(data[n]) * (scale if n in METRICS else 1.0) for n in data.dtype.names}
 
 
 def receipt_runs(folder: Path) -> set[str]:
@@ -235,19 +239,19 @@ def write_tables(tmp: Path, rows: list[Row], experiment: str, header: str) -> No
 
 
 def write_curves(client, tmp: Path, rows: list[Row]) -> dict[str, dict]:
-    """Each row's fold-averaged curves as curves/<table>-<row>.csv (DVC plots); Table I's
-    returned for its figures."""
+    """Each row's fold-averaged curves as curves/<table>-<row>.csv (DVC plots; percent, as the
+    tables); Table I's returned for its figures (fractions)."""
     curves = {}
     keys = ("threshold", *METRICS)
     for r in rows:
         if r.run is None:
             continue
-        c = read_curves(client, r.run.info.run_id, tmp / "download")
+        c = read_curves(client, r.run, tmp / "download")
         if r.table == "I":
             curves[r.key] = c
         np.savetxt(
             tmp / "curves" / f"table{'1' if r.table == 'I' else '2'}-{r.key}.csv",
-            np.column_stack([c[k] for k in keys]),
+            np.column_stack([c[k] * (100 if k in METRICS else 1) for k in keys]),
             delimiter=",",
             header=",".join(keys),
             comments="",

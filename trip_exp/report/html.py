@@ -15,7 +15,7 @@ import numpy as np
 
 from trip_exp.scoring.metrics import METRICS
 
-from .tables import HEADERS, Row, trivial_values
+from .tables import HEADERS, Row, logged, trivial_values
 from .text import comparison, seed_counts
 
 TEMPLATE = Path(__file__).with_name("report.html.j2")
@@ -127,8 +127,8 @@ def per_fold(rows: list[Row]) -> dict:
         if r.run is None:
             continue
         runs = r.seeds or [r.run]
-        f1 = [np.mean([x.data.metrics.get(f"f1.{f}", math.nan) for x in runs]) for f in folds]
-        values.append({"label": " ".join(r.label), "f1": [100 * v for v in f1]})
+        f1 = [np.mean([logged(x, f"f1.{f}", math.nan) for x in runs]) for f in folds]
+        values.append({"label": " ".join(r.label), "f1": f1})
     top = max((v for row in values for v in row["f1"] if not math.isnan(v)), default=1.0)
     for row in values:
         row["cells"] = [

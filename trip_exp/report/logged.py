@@ -6,9 +6,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from trip_exp.scoring.metrics import METRICS
+from trip_exp.scoring.metrics import METRICS, UNIT_TAG
 
-from .tables import Row
+from .tables import Row, in_percent
 from .text import seed_counts
 
 
@@ -28,7 +28,7 @@ def log_report_run(uri: str, experiment: str, verdicts, tmp: Path, rows: list[Ro
         if r.run is not None and r.ci is not None:
             now = int(time.time() * 1000)
             ms = [
-                Metric(f"ci95_{side}.{m}", r.ci[m][i] / 100, now, 0)
+                Metric(f"ci95_{side}.{m}", r.ci[m][i] * (1 if in_percent(r.run) else 0.01), now, 0)
                 for m in METRICS
                 for i, side in enumerate(("low", "high"))
             ]
@@ -41,6 +41,7 @@ def log_report_run(uri: str, experiment: str, verdicts, tmp: Path, rows: list[Ro
     git = git_state()
     tags = {
         "level": "report",
+        UNIT_TAG: "percent",
         "mlflow.note.content": note,
         "mlflow.source.name": "python -m trip_exp.report",
         "mlflow.source.git.commit": git["commit"],
@@ -73,12 +74,10 @@ def _log_report(client, rid: str, verdicts, tmp: Path, rows: list[Row]) -> None:
         client.log_table(rid, data=table_columns(mine), artifact_file=name)
     for fig in sorted(tmp.glob("fig_*.png")):
         client.log_artifact(rid, str(fig))
-    # The headline numbers, findable in the runs table: each row's F1 (seed mean, a fraction
+    # The headline numbers, findable in the runs table: each row's F1 (seed mean, percent
     # like every run's metrics).
-    headline = {f"f1.{key_of(r)}": r.ours("f1") / 100 for r in rows if r.ours("f1") is not None}
-    headline |= {
-        f"f1_sd.{key_of(r)}": r.spread("f1") / 100 for r in rows if r.spread("f1") is not None
-    }
+    headline = {f"f1.{key_of(r)}": r.ours("f1") for r in rows if r.ours("f1") is not None}
+    headline |= {f"f1_sd.{key_of(r)}": r.spread("f1") for r in rows if r.spread("f1") is not None}
     for key, value in headline.items():
         client.log_metric(rid, key, value)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trip_exp.scoring.metrics import METRICS
+from trip_exp.scoring.metrics import METRICS, UNIT_TAG
 
 PAPER_TABLES = Path(__file__).with_name("paper_tables.csv")
 HEADERS = ("Prec", "Rec", "F1", "Trip IoU", "Trip Obj Det")
@@ -36,8 +36,10 @@ class Row:
 
     @property
     def key(self) -> str:
-        base = self.fusion if self.fusion == "tripnet" else f"{self.fusion}-{self.modality}"
-        return base + "".join(f".{k.split('.', 1)[1]}_{v}" for k, v in self.variant)
+        from trip_exp.approaches import approach_key
+
+        settings = "".join(f".{k.split('.', 1)[1]}_{v}" for k, v in self.variant)
+        return approach_key(self.fusion, self.modality) + settings
 
     @property
     def own_table(self) -> bool:
@@ -50,10 +52,10 @@ class Row:
     def name(self) -> str:
         """`key`, with the folds where they are not its approach's table's: unique across
         both tables, as the approach runs are named (`none-hha@ground_floor`)."""
-        if self.own_table:
-            return self.key
+        from trip_exp.approaches import named_apart
+
         folds = {table: f for f, table in folds_tables().items()}[self.table]
-        return f"{self.key}@{folds}"
+        return named_apart(self.key, self.fusion, self.table, folds)
 
     @property
     def title(self) -> str:
@@ -75,16 +77,30 @@ class Row:
 
     def ours(self, metric: str) -> float | None:
         """Percent; the mean over seeds when the selected point ran with several."""
-        values = [r.data.metrics.get(metric) for r in (self.seeds or [self.run]) if r is not None]
+        values = [logged(r, metric) for r in (self.seeds or [self.run]) if r is not None]
         if not values or any(v is None for v in values):
             return None
-        return 100 * float(np.mean(values))
+        return float(np.mean(values))
 
     def spread(self, metric: str) -> float | None:
         """Standard deviation over seeds (percent), with two or more seeds."""
         if len(self.seeds) < 2:
             return None
-        return 100 * float(np.std([r.data.metrics[metric] for r in self.seeds], ddof=1))
+        return float(np.std([logged(r, metric) for r in self.seeds], ddof=1))
+
+
+def in_percent(run) -> bool:
+    """Whether a run logged its metrics in percent (`UNIT_TAG`); stores from before the tag
+    hold fractions."""
+    return run.data.tags.get(UNIT_TAG) == "percent"
+
+
+def logged(run, key: str, default=None):
+    """A run's quality metric `key`, percent whichever unit its store holds."""
+    value = run.data.metrics.get(key)
+    if value is None:
+        return default
+    return value if in_percent(run) else 100 * value
 
 
 def paper_rows() -> list[Row]:
@@ -258,7 +274,7 @@ def trivial_values(rows: list[Row]) -> dict[str, float] | None:
     logged it: the same folds for every row, so any selected run's values serve."""
     for r in rows:
         if r.run is not None and all(f"trivial_{m}" in r.run.data.metrics for m in METRICS):
-            return {m: 100 * r.run.data.metrics[f"trivial_{m}"] for m in METRICS}
+            return {m: logged(r.run, f"trivial_{m}") for m in METRICS}
     return None
 
 

@@ -140,6 +140,21 @@ def _ratio(num, den, empty: float = 0.0) -> np.ndarray:
     return out
 
 
+# MLflow holds these metrics in percent, as the paper's tables, the console and the report give
+# them, and its runs say so in this tag (stores from before the tag hold fractions).
+UNIT_TAG = "metric_unit"
+
+
+def in_percent(values: dict) -> dict:
+    """`values` with every quality metric in percent: `<m>`, `<m>_at_0.5`, `<m>.<fold>` and
+    `trivial_<m>` for m in METRICS (arrays too); thresholds, losses and times as they are."""
+
+    def is_metric(key: str) -> bool:
+        return key.removeprefix("trivial_").split(".")[0].removesuffix("_at_0.5") in METRICS
+
+    return {k: 100 * v if is_metric(k) else v for k, v in values.items()}
+
+
 def point(curves: dict[str, np.ndarray], i: int) -> dict[str, float]:
     return {"threshold": float(curves["threshold"][i])} | {m: float(curves[m][i]) for m in METRICS}
 

@@ -203,7 +203,7 @@ PRETRAIN_TAGS = {
         "The twin-pretrained FCN-32s nets (`python -m trip_exp.pretraining`), the CPU "
         "stand-in for the NYUDv2 nets the paper starts every stream from: one run per "
         "modality (rgb, hha, d), trained on rooms the twin renders to label surfaces; "
-        "`val_miou` is their validation mean IoU. The approaches fine-tune them."
+        "`val_miou` is their validation mean IoU (percent). The approaches fine-tune them."
     ),
 }
 
