@@ -46,10 +46,33 @@ def private_mlflow_store(tmp_path_factory):
         os.environ["MLFLOW_TRACKING_URI"] = old
 
 
+@pytest.fixture(autouse=True, scope="session")
+def one_core_per_worker():
+    """Under pytest-xdist (`-n 2` in pyproject.toml) each worker has one core of two: torch
+    there and in the apps the tests start uses one thread, so the workers do not fight."""
+    import os
+
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import torch
+
+        torch.set_num_threads(1)
+        os.environ["OMP_NUM_THREADS"] = "1"  # the tests' subprocesses
+    yield
+
+
 @pytest.fixture(scope="session")
 def cache(tmp_path_factory):
-    """Where the smoke twin and its pretrained nets are made once for the session."""
-    return {"TRIP_EXP_DATA": str(tmp_path_factory.mktemp("cache"))}
+    """Where the smoke twin and its pretrained nets are made once for the session: one folder
+    for all xdist workers (the twin and each net are written under a lock, so a worker that
+    needs one another is making waits for it)."""
+    import os
+
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the workers' common folder
+    path = base / "cache"
+    path.mkdir(exist_ok=True)
+    return {"TRIP_EXP_DATA": str(path)}
 
 
 @pytest.fixture

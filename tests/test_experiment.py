@@ -3,6 +3,7 @@ parallel jobs on a fresh store, FAILED and KILLED runs, and an MLflow server."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -70,6 +71,8 @@ def test_multirun_builds_the_run_tree(tree):
     for run in approaches:
         assert run.info.status == "FINISHED"
         assert set(METRICS) <= set(run.data.metrics) and "val_loss" in run.data.metrics
+        # Percent, as the console and the tables: the trivial predictor's F1 is 8.5 % here.
+        assert run.data.tags["metric_unit"] == "percent" and run.data.metrics["trivial_f1"] > 1
         tags = ("mlflow.source.git.commit", "mlflow.source.git.dirty", "data_digest", "seed")
         tags += ("config_hash", "resume_key", "mlflow.source.name", "mlflow.user", "threshold")
         for tag in (*tags, "code_fingerprint"):
@@ -90,6 +93,12 @@ def test_multirun_builds_the_run_tree(tree):
             assert {"curves.csv", "pr_curve.png", "iou_vs_obj_det.png", "predictions.npz"} <= arts
             # One chart per metric in MLflow: the fold's other operating points are a table.
             assert "operating_points.json" in arts
+            path = client.download_artifacts(fold.info.run_id, "operating_points.json")
+            table = json.loads(Path(path).read_text())
+            rows = dict(zip(table["columns"], zip(*table["data"], strict=True), strict=True))
+            assert rows["point"] == ("max F1", "at 0.5", "everything trip")
+            assert rows["recall"][2] == 100.0  # percent
+            assert rows["f1"][0] == pytest.approx(fold.data.metrics["f1"])
             assert not [k for k in fold.data.metrics if k.startswith("trivial_") or "_at_" in k]
             if run.data.tags["fusion"] != "late_overlay":
                 history = client.get_metric_history(fold.info.run_id, VAL_LOSS)

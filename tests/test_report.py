@@ -446,3 +446,12 @@ def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
     reports = tracker.client.search_runs([tracker.experiment_id], "tags.level = 'report'")
     for report in reports:  # one per report written
         assert "report.html" in {a.path for a in tracker.client.list_artifacts(report.info.run_id)}
+
+
+def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
+    from trip_exp.report.html import setting_of
+
+    assert setting_of({"model.weights.rgb": "a.pt"}, "model.weights.rgb") == "a.pt"
+    assert "twin-pretrained" in setting_of({"model.init": "twin"}, "model.weights.rgb")
+    assert "MSRA" in setting_of({"model.init": "msra"}, "model.weights.rgb")
+    assert setting_of({}, "train.iterations") == "?"

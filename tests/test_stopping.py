@@ -268,7 +268,7 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
     from trip_exp.config import CONF_DIR
     from trip_exp.pipeline import experiment
     from trip_exp.pipeline.fold_runs import point_metrics
-    from trip_exp.scoring.metrics import average, operating_points, scores_of
+    from trip_exp.scoring.metrics import average, in_percent, operating_points, scores_of
 
     monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
     uri = f"sqlite:///{tmp_path}/mlflow.db"
@@ -314,5 +314,5 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
         path = client.download_artifacts(r.info.run_id, "frame_stats.npz", str(tmp_path))
         with np.load(path) as saved:
             curves.append(scores_of({k: saved[k] for k in saved.files if k != "frames"}).curves())
-    expected = point_metrics(operating_points(average(curves)))
+    expected = in_percent(point_metrics(operating_points(average(curves))))
     assert {k: approach.data.metrics[k] for k in expected} == expected

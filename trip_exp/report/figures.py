@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from trip_exp.tracking.plots import plt  # the Agg backend, chosen there
+from trip_exp.tracking.plots import PALETTE, plt  # the Agg backend, chosen there
 from trip_exp.tracking.runs import TRAIN_LOSS, VAL_LOSS
 
 from .tables import Row, trivial_values
@@ -162,12 +162,48 @@ def training_figures(client, rows: list[Row], out: Path) -> list[Path]:
     return [] if fig is None else save_figure(fig, out / "fig_training")
 
 
-FOLD_COLOURS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
+def running_mean(values: list[float], window: int) -> np.ndarray:
+    """The training loss per iteration is one batch's: its running mean shows the trend."""
+    window = max(1, min(window, len(values)))
+    return np.convolve(values, np.ones(window) / window, mode="valid")
+
+
+def plot_training(ax, client, run) -> None:
+    """One approach run's folds on `ax`: running-mean training loss, validation loss, the
+    kept snapshot."""
+    parent = f"tags.`mlflow.parentRunId` = '{run.info.run_id}' and attributes.status = 'FINISHED'"
+    folds = client.search_runs([run.info.experiment_id], parent)
+    folds = sorted(folds, key=lambda f: f.info.start_time)  # the order they ran in
+    top = 0.0
+    for colour, fold in zip(PALETTE, folds, strict=False):
+        fid = fold.info.run_id
+        # Stores from before the `loss/` names keep `train_loss` and `val_loss_history`.
+        train = client.get_metric_history(fid, TRAIN_LOSS) or client.get_metric_history(
+            fid, "train_loss"
+        )
+        val = client.get_metric_history(fid, VAL_LOSS) or client.get_metric_history(
+            fid, "val_loss_history"
+        )
+        if train:
+            train = sorted(train, key=lambda m: m.step)
+            smooth = running_mean([m.value for m in train], 25)
+            steps = [m.step for m in train][len(train) - len(smooth) :]
+            ax.plot(steps, smooth, color=colour, lw=0.8, alpha=0.6)
+            top = max(top, float(np.percentile(smooth, 98)))
+        if val:
+            steps, values = [m.step for m in val], [m.value for m in val]
+            ax.plot(steps, values, color=colour, lw=1.6, label=fold.data.tags.get("fold", ""))
+            best = int(np.argmin(values))
+            ax.plot(steps[best], values[best], "o", color=colour, ms=5)
+            top = max(top, float(np.percentile(values, 98)))
+    if top > 0:  # the first iterations' spikes would flatten the rest
+        ax.set_ylim(0, 1.15 * top)
 
 
 def training_figure(client, rows: list[Row]) -> Figure | None:
-    """Each Table I approach's training (thin) and validation (thick) loss per fold, from the
-    first seed's fold runs; the kept snapshot (lowest validation loss) as a dot."""
+    """Each Table I approach's training (thin: running mean over 25 iterations) and validation
+    (thick) loss per fold, from the first seed's fold runs, the folds in their runs' order and
+    colours as in the runs' PR figures; the kept snapshot (lowest validation loss) as a dot."""
     shown = [r for r in rows if r.table == "I" and r.run is not None]
     if not shown:
         return None
@@ -175,34 +211,7 @@ def training_figure(client, rows: list[Row]) -> Figure | None:
     rows_n = -(-len(shown) // cols)
     fig, axes = plt.subplots(rows_n, cols, figsize=(12, 2.4 * rows_n), dpi=100, squeeze=False)
     for ax, r in zip(axes.flat, shown, strict=False):
-        run = (r.seeds or [r.run])[0]
-        parent = (
-            f"tags.`mlflow.parentRunId` = '{run.info.run_id}' and attributes.status = 'FINISHED'"
-        )
-        folds = client.search_runs([run.info.experiment_id], parent)
-        folds = sorted(folds, key=lambda f: f.data.tags.get("fold", ""))
-        for colour, fold in zip(FOLD_COLOURS, folds, strict=False):
-            fid = fold.info.run_id
-            # Stores from before the `loss/` names keep `train_loss` and `val_loss_history`.
-            train = client.get_metric_history(fid, TRAIN_LOSS) or client.get_metric_history(
-                fid, "train_loss"
-            )
-            val = client.get_metric_history(fid, VAL_LOSS) or client.get_metric_history(
-                fid, "val_loss_history"
-            )
-            if train:
-                ax.plot(
-                    [m.step for m in train],
-                    [m.value for m in train],
-                    color=colour,
-                    lw=0.5,
-                    alpha=0.45,
-                )
-            if val:
-                steps, values = [m.step for m in val], [m.value for m in val]
-                ax.plot(steps, values, color=colour, lw=1.6, label=fold.data.tags.get("fold", ""))
-                best = int(np.argmin(values))
-                ax.plot(steps[best], values[best], "o", color=colour, ms=5)
+        plot_training(ax, client, (r.seeds or [r.run])[0])
         ax.set_title(" ".join(r.label), fontsize=9)
         ax.tick_params(labelsize=7)
         if not ax.lines:  # a combining approach: its nets' curves are their own rows'

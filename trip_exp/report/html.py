@@ -138,6 +138,19 @@ def per_fold(rows: list[Row]) -> dict:
     return {"folds": folds, "rows": values}
 
 
+# What a stream starts from where no checkpoint file is named (runs log no `model.weights.*`
+# then): `model.init`'s meaning.
+INIT_TEXT = {"twin": "the twin-pretrained net (made on first use)", "msra": "none (MSRA noise)"}
+
+
+def setting_of(params: dict, key: str) -> str:
+    if key in params:
+        return params[key]
+    if key.startswith("model.weights."):
+        return INIT_TEXT.get(params.get("model.init"), "?")
+    return "?"
+
+
 def protocol(rows: list[Row]) -> list[dict]:
     """The paper profile's setting against this run's, side by side."""
     from trip_exp.tracking.provenance import flat_params
@@ -150,8 +163,8 @@ def protocol(rows: list[Row]) -> list[dict]:
     ours = next((r.run.data.params for r in rows if r.run is not None), {})
     out = []
     for label, keys in PROTOCOL:
-        theirs = " x ".join(paper.get(k, "?") for k in keys)
-        mine = " x ".join(ours.get(k, "?") for k in keys)
+        theirs = " x ".join(setting_of(paper, k) for k in keys)
+        mine = " x ".join(setting_of(ours, k) for k in keys)
         out.append({"label": label, "paper": theirs, "ours": mine, "same": theirs == mine})
     return out
 
