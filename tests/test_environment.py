@@ -12,12 +12,16 @@ from trip_exp.tools.check_results import environment_note
 from trip_exp.tracking import environment
 
 LOCK = PROJECT_ROOT / environment.LOCK_FILE
+TEST_LOCK = PROJECT_ROOT / "requirements-test.lock"  # tools that run no stage
 
 
 def test_every_locked_package_is_installed_at_its_locked_version():
-    """What `pip install --no-deps -r requirements.lock -e .` (README, .ci/run) gives."""
+    """What `pip install --no-deps -r requirements.lock -r requirements-test.lock -e .` (README,
+    .ci/run) gives."""
     pins = environment.locked_versions(LOCK)
     assert len(pins) > 100 and "torch" in pins and "numpy" in pins
+    pins |= environment.locked_versions(TEST_LOCK)
+    assert "pytest-xdist" in pins
     installed = environment.installed_versions(pins)
     wrong = {
         n: (installed[n], v)
@@ -31,7 +35,7 @@ def test_the_lock_satisfies_the_projects_requirements():
     import tomllib  # Python 3.11, the locked one
 
     project = tomllib.loads((PROJECT_ROOT / "pyproject.toml").read_text())["project"]
-    pins = environment.locked_versions(LOCK)
+    pins = environment.locked_versions(LOCK) | environment.locked_versions(TEST_LOCK)
     for line in project["dependencies"] + project["optional-dependencies"]["dev"]:
         req = Requirement(line)
         name = req.name.lower().replace("_", "-")
