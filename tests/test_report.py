@@ -455,3 +455,11 @@ def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
     assert "twin-pretrained" in setting_of({"model.init": "twin"}, "model.weights.rgb")
     assert "MSRA" in setting_of({"model.init": "msra"}, "model.weights.rgb")
     assert setting_of({}, "train.iterations") == "?"
+
+
+def test_the_training_figure_smooths_long_runs_and_still_draws_short_ones():
+    from trip_exp.report.figures import running_mean
+
+    assert len(running_mean(list(range(600)), 25)) == 576  # a cpu fold: 25-iteration mean
+    short = running_mean([0.5, 0.4, 0.45, 0.3, 0.35, 0.2], 25)  # a smoke fold: 6 iterations
+    assert len(short) == 6 and short[0] == 0.5

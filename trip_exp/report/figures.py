@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from trip_exp.tracking.plots import PALETTE, plt  # the Agg backend, chosen there
 from trip_exp.tracking.runs import TRAIN_LOSS, VAL_LOSS
@@ -163,8 +164,9 @@ def training_figures(client, rows: list[Row], out: Path) -> list[Path]:
 
 
 def running_mean(values: list[float], window: int) -> np.ndarray:
-    """The training loss per iteration is one batch's: its running mean shows the trend."""
-    window = max(1, min(window, len(values)))
+    """The training loss per iteration is one batch's: its running mean shows the trend. A
+    short run (smoke) keeps one point in four, so its curve still has points to draw."""
+    window = max(1, min(window, len(values) // 4))
     return np.convolve(values, np.ones(window) / window, mode="valid")
 
 
@@ -198,6 +200,7 @@ def plot_training(ax, client, run) -> None:
             top = max(top, float(np.percentile(values, 98)))
     if top > 0:  # the first iterations' spikes would flatten the rest
         ax.set_ylim(0, 1.15 * top)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # iterations
 
 
 def training_figure(client, rows: list[Row]) -> Figure | None:
