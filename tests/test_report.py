@@ -454,6 +454,7 @@ def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
     assert setting_of({"model.weights.rgb": "a.pt"}, "model.weights.rgb") == "a.pt"
     assert "twin-pretrained" in setting_of({"model.init": "twin"}, "model.weights.rgb")
     assert "MSRA" in setting_of({"model.init": "msra"}, "model.weights.rgb")
+    assert "no file" in setting_of({"model.init": "weights"}, "model.weights.rgb")
     assert setting_of({}, "train.iterations") == "?"
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -87,7 +88,8 @@ def assert_stopped(proc: subprocess.Popen, code: int, uri: str, log: Path, recei
     assert {r.info.status for r in runs(uri)} == {"KILLED"}, log.read_text()[-3000:]
     assert len(runs(uri, "approach")) == 2
     assert not receipt.exists()
-    assert not [f for f in os.listdir("/dev/shm") if str(sid) in f]
+    # Its pid as a whole number: the other xdist worker's entries may hold longer pids.
+    assert not [f for f in os.listdir("/dev/shm") if re.search(rf"(?<!\d){sid}(?!\d)", f)]
 
 
 @pytest.mark.parametrize(

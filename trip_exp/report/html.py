@@ -140,7 +140,11 @@ def per_fold(rows: list[Row]) -> dict:
 
 # What a stream starts from where no checkpoint file is named (runs log no `model.weights.*`
 # then): `model.init`'s meaning.
-INIT_TEXT = {"twin": "the twin-pretrained net (made on first use)", "msra": "none (MSRA noise)"}
+INIT_TEXT = {
+    "twin": "the twin-pretrained net (made on first use)",
+    "msra": "none (MSRA noise)",
+    "weights": "none (MSRA noise: no file named)",
+}
 
 
 def setting_of(params: dict, key: str) -> str:
