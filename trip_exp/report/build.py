@@ -28,7 +28,7 @@ import numpy as np
 
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.errors import UserError
-from trip_exp.scoring.metrics import METRICS
+from trip_exp.scoring.metrics import METRICS, in_percent
 from trip_exp.tracking import environment
 from trip_exp.tracking.provenance import git_state
 
@@ -76,11 +76,11 @@ def load_runs(uri: str, experiment: str):
 
 def read_curves(client, run, tmp: Path) -> dict[str, np.ndarray]:
     """A run's logged curves as fractions (the figures' and the evidence's unit)."""
-    from .tables import in_percent
+    from .tables import percent_per_unit
 
     path = Path(client.download_artifacts(run.info.run_id, "curves.csv", str(tmp)))
     data = np.genfromtxt(path, delimiter=",", names=True)
-    scale = 0.01 if in_percent(run) else 1.0
+    scale = percent_per_unit(run) / 100
     return {n: np.asarray(data[n]) * (scale if n in METRICS else 1.0) for n in data.dtype.names}
 
 
@@ -249,9 +249,10 @@ def write_curves(client, tmp: Path, rows: list[Row]) -> dict[str, dict]:
         c = read_curves(client, r.run, tmp / "download")
         if r.table == "I":
             curves[r.key] = c
+        percent = in_percent(c)  # as the tables
         np.savetxt(
             tmp / "curves" / f"table{'1' if r.table == 'I' else '2'}-{r.key}.csv",
-            np.column_stack([c[k] * (100 if k in METRICS else 1) for k in keys]),
+            np.column_stack([percent[k] for k in keys]),
             delimiter=",",
             header=",".join(keys),
             comments="",

@@ -97,7 +97,7 @@ def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
     def paired(sel):
         """One colour per fusion, solid for RGB-D and dashed for RGB-HHA: pairs read at once."""
         fusions = list(dict.fromkeys(r.fusion for r in sel))
-        hues = [plots.PALETTE[i] for i in (0, 1, 2, 4, 3, 5)]  # blue, orange, green, purple
+        hues = [PALETTE[i] for i in (0, 1, 2, 4, 3, 5)]  # blue, orange, green, purple
         colour = {f: hues[i % len(hues)] for i, f in enumerate(fusions)}
         return {
             " ".join(r.label): (colour[r.fusion], "--" if r.modality == "hha" else "-") for r in sel

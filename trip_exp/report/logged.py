@@ -8,7 +8,7 @@ from pathlib import Path
 
 from trip_exp.scoring.metrics import METRICS, UNIT_TAG
 
-from .tables import Row, in_percent
+from .tables import Row, percent_per_unit
 from .text import seed_counts
 
 
@@ -28,7 +28,7 @@ def log_report_run(uri: str, experiment: str, verdicts, tmp: Path, rows: list[Ro
         if r.run is not None and r.ci is not None:
             now = int(time.time() * 1000)
             ms = [
-                Metric(f"ci95_{side}.{m}", r.ci[m][i] * (1 if in_percent(r.run) else 0.01), now, 0)
+                Metric(f"ci95_{side}.{m}", r.ci[m][i] / percent_per_unit(r.run), now, 0)
                 for m in METRICS
                 for i, side in enumerate(("low", "high"))
             ]

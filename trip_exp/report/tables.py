@@ -89,18 +89,16 @@ class Row:
         return float(np.std([logged(r, metric) for r in self.seeds], ddof=1))
 
 
-def in_percent(run) -> bool:
-    """Whether a run logged its metrics in percent (`UNIT_TAG`); stores from before the tag
-    hold fractions."""
-    return run.data.tags.get(UNIT_TAG) == "percent"
+def percent_per_unit(run) -> float:
+    """Percent per unit of a run's logged quality metrics: 1 for runs tagged `UNIT_TAG`
+    percent, 100 for runs of stores from before the tag (fractions)."""
+    return 1.0 if run.data.tags.get(UNIT_TAG) == "percent" else 100.0
 
 
 def logged(run, key: str, default=None):
     """A run's quality metric `key`, percent whichever unit its store holds."""
     value = run.data.metrics.get(key)
-    if value is None:
-        return default
-    return value if in_percent(run) else 100 * value
+    return default if value is None else value * percent_per_unit(run)
 
 
 def paper_rows() -> list[Row]:
