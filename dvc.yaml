@@ -1,4 +1,4 @@
-# data -> hha -> pretrain (rgb, hha, d) -> experiments (Table I's approaches, Table II) -> report.
+# data -> hha -> pretrain (rgb, hha, d; TripNet's) -> experiments (Table I, Table II) -> report.
 # `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
 # runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
 # (results/runs/*.json), which is what the report reads. Ctrl-C (or SIGTERM to dvc) stops the
@@ -60,8 +60,49 @@ stages:
           - profile
           - model.width
           - data
+    outs:  # the files, not the folder: TripNet's stage writes its net beside them
+      - data/pretrained/rgb.pt:
+          cache: false
+      - data/pretrained/rgb.json:
+          cache: false
+      - data/pretrained/hha.pt:
+          cache: false
+      - data/pretrained/hha.json:
+          cache: false
+      - data/pretrained/d.pt:
+          cache: false
+      - data/pretrained/d.json:
+          cache: false
+  pretrain_tripnet:
+    # TripNet's AlexNet on the same rooms, the stand-in for the ImageNet net its prototype
+    # started from; one job, so both cores.
+    cmd: >-
+      python -m trip_exp.pretraining model=tripnet modality=rgb profile=${profile}
+      out=data/pretrained/tripnet-rgb.pt tracking.experiment=dvc-pretrain-${profile} train.threads=2
+    deps:
+      - requirements.lock
+      - trip_exp/config
+      - trip_exp/data
+      - trip_exp/models
+      - trip_exp/training
+      - trip_exp/pretraining
+      - trip_exp/approaches/__init__.py
+      - trip_exp/approaches/tripnet.py
+      - conf/pretrain.yaml
+      - conf/fusion/none.yaml
+      - conf/modality/rgb.yaml
+      - conf/model/tripnet.yaml
+      - conf/optimiser/adam.yaml
+    params:
+      - profile
+      - conf/profile/${profile}.yaml:
+          - profile
+          - model.width
+          - data
     outs:
-      - data/pretrained:
+      - data/pretrained/tripnet-rgb.pt:
+          cache: false
+      - data/pretrained/tripnet-rgb.json:
           cache: false
   table1:
     # One stage per fusion that trains (its grid: sweeps/grid_<fusion>.yaml; `grid` says how
@@ -157,8 +198,10 @@ stages:
       - results/runs/late_overlay.json:
           cache: false
   table2:
+    # Table II's FCN rows (sweeps/table2.yaml's split, without TripNet, which starts from its
+    # own net: the next stage).
     cmd: >-
-      python -m trip_exp +sweep=${table2.sweep} seed=${seeds}
+      python -m trip_exp -m +approach=${table2.fcns} folds=${table2.folds} seed=${seeds}
       profile=${profile} data.root=${data} data.hha_root=${hha}
       model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
       tracking.experiment=dvc-${profile} receipt=results/runs/table2.json ${launch}
@@ -180,7 +223,6 @@ stages:
       - trip_exp/pipeline
       - trip_exp/approaches/__init__.py
       - trip_exp/approaches/none.py
-      - trip_exp/approaches/tripnet.py
       - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
       - conf/modality
       - conf/model
@@ -191,8 +233,6 @@ stages:
       - conf/fusion/none.yaml
       - conf/approach/none_hha.yaml
       - conf/approach/none_rgb.yaml
-      - conf/approach/tripnet.yaml
-      - sweeps/table2.yaml
     params:
       - profile
       - seeds
@@ -200,6 +240,45 @@ stages:
       - table2
     outs:
       - results/runs/table2.json:
+          cache: false
+  tripnet:
+    cmd: >-
+      python -m trip_exp -m +approach=tripnet folds=${table2.folds} seed=${seeds}
+      profile=${profile} data.root=${data} data.hha_root=${hha}
+      model.init=weights model.weights.rgb=${weights.tripnet}
+      tracking.experiment=dvc-${profile} receipt=results/runs/tripnet.json ${launch}
+    deps:
+      - ${data}
+      - ${hha}
+      - ${weights.tripnet}  # the net, not its record
+      - requirements.lock  # the same code on other library versions is another program
+      - trip_exp/config
+      - trip_exp/data/__init__.py
+      - trip_exp/data/layout.py
+      - trip_exp/data/folds.py
+      - trip_exp/data/dataset.py
+      - trip_exp/models
+      - trip_exp/training
+      - trip_exp/scoring
+      - trip_exp/pipeline
+      - trip_exp/approaches/__init__.py
+      - trip_exp/approaches/tripnet.py
+      - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
+      - conf/modality
+      - conf/model
+      - conf/data
+      - conf/folds
+      - conf/optimiser
+      - conf/profile
+      - conf/fusion/none.yaml
+      - conf/approach/tripnet.yaml
+    params:
+      - profile
+      - seeds
+      - weights
+      - table2
+    outs:
+      - results/runs/tripnet.json:
           cache: false
   report:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
@@ -221,6 +300,7 @@ stages:
       - results/runs/late_prop.json
       - results/runs/late_overlay.json
       - results/runs/table2.json
+      - results/runs/tripnet.json
     outs:
       - results/table1.md:
           cache: false

@@ -15,7 +15,12 @@ grid: default
 # Where every stream starts (docs/facts.md §4): the twin-pretrained nets of the pretrain stage, the
 # stand-in for NYUDv2's (depth streams from `d` as the cpu profile's model.depth_from says).
 # For profile=paper point rgb and hha at your NYUDv2 FCN-32s files.
-weights: {rgb: data/pretrained/rgb.pt, hha: data/pretrained/hha.pt, d: data/pretrained/d.pt}
+# TripNet starts from its own twin-pretrained AlexNet (the prototype's was ImageNet's).
+weights:
+  rgb: data/pretrained/rgb.pt
+  hha: data/pretrained/hha.pt
+  d: data/pretrained/d.pt
+  tripnet: data/pretrained/tripnet-rgb.pt
 # How each stage's multirun is launched (not part of any result).
 launch: hydra/launcher=joblib hydra.launcher.n_jobs=2 train.threads=1
 # Table I: one stage per fusion (its grid file is sweeps/grid_<fusion>.yaml; `grid` above says
@@ -27,5 +32,6 @@ table1:
   late_prop: {modality: "d,hha"}
 # Late overlay combines the `none` stage's nets: colour and each modality.
 late_overlay: {modality: "d,hha"}
-# Table II: TripNet, HHA and colour on the ground-floor split.
-table2: {sweep: table2}
+# Table II (sweeps/table2.yaml): TripNet, HHA and colour on the ground-floor split; the colour
+# and HHA FCNs in the table2 stage, TripNet in its own (it starts from its own net).
+table2: {folds: ground_floor, fcns: "none_hha,none_rgb"}

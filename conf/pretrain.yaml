@@ -1,7 +1,9 @@
 # python -m trip_exp.pretraining: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the
-# CPU stand-in for the NYUDv2 nets. The profile's `pretrain` block holds its settings.
+# CPU stand-in for the NYUDv2 nets; with model=tripnet, TripNet's AlexNet (the stand-in for
+# ImageNet's). The profile's `pretrain` block holds its settings.
 defaults:
   - schema_pretrain
+  - fusion: none       # one stream; there for model=tripnet's `override /fusion`
   - modality: rgb
   - model: fcn32s_vgg16
   - optimiser: adam    # there for the profiles' `override /optimiser`; the pretraining's own recipe is

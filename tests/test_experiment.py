@@ -98,6 +98,7 @@ def test_multirun_builds_the_run_tree(tree):
             rows = dict(zip(table["columns"], zip(*table["data"], strict=True), strict=True))
             assert rows["point"] == ("max F1", "at 0.5", "everything trip")
             assert rows["recall"][2] == 100.0  # percent
+            assert rows["threshold"][1:] == (0.5, 0.0)  # everything trip: the threshold-0 point
             assert rows["f1"][0] == pytest.approx(fold.data.metrics["f1"])
             assert not [k for k in fold.data.metrics if k.startswith("trivial_") or "_at_" in k]
             if run.data.tags["fusion"] != "late_overlay":

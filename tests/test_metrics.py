@@ -12,9 +12,11 @@ import pytest
 from helpers import H, W, make_dataset
 
 from trip_exp.scoring.metrics import (
+    METRICS,
     THRESHOLDS,
     Scores,
     average,
+    in_percent,
     object_pixels,
     operating_points,
     threshold_index,
@@ -251,3 +253,15 @@ def test_per_frame_statistics_rebuild_any_resample_exactly():
     weights = np.array([2, 0, 0, 1, 2])
     for key, value in resample.curves().items():
         assert np.array_equal(scores_of(stats, weights).curves()[key], value), key
+
+
+def test_in_percent_scales_every_quality_metric_and_nothing_else():
+    """An approach run logs `<m>`, `<m>_at_0.5`, `<m>.<fold>` and `trivial_<m>`: all percent
+    (the `_at_0.5` ones stayed fractions once); thresholds, losses and times are not metrics."""
+    values = {}
+    for m in METRICS:
+        values |= {m: 0.25, f"{m}_at_0.5": 0.25, f"{m}.floor2": 0.25, f"trivial_{m}": 0.25}
+    other = {"threshold": 0.25, "val_loss": 0.25, "train_seconds": 0.25, "threshold_at_0.5": 0.5}
+    scaled = in_percent(values | other)
+    assert {k: scaled[k] for k in values} == {k: 25.0 for k in values}
+    assert {k: scaled[k] for k in other} == other

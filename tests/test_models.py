@@ -213,6 +213,28 @@ def test_mid_and_late_streams_come_from_their_own_nets(nets):
     assert torch.equal(late.rgb.fc6.bias, colour["fc6.bias"])
 
 
+def test_tripnet_starts_from_its_own_pretrained_net_with_a_fresh_classifier(tmp_path, nets):
+    """TripNet's twin-pretrained AlexNet (13 room classes) gives every layer but fc8; an
+    FCN-32s file under the same key is refused by name, and no file means msra."""
+    cfg = composed("model=tripnet", "model.init=weights")
+    torch.manual_seed(5)
+    pretrained = TripNet(3, float(cfg.model.width), n_classes=13)
+    path = tmp_path / "tripnet-rgb.pt"
+    torch.save(pretrained.state_dict(), path)
+    torch.manual_seed(0)
+    net = build_model(cfg, {"rgb": str(path)})
+    for layer in TripNet.transplanted:
+        assert torch.equal(getattr(net, layer).weight, getattr(pretrained, layer).weight), layer
+    assert net.fc8.out_features == 2
+    torch.manual_seed(0)
+    fresh = build_model(cfg, {})
+    assert torch.equal(net.fc8.weight, fresh.fc8.weight)  # the classifier: the seed's msra
+    assert not torch.equal(net.conv1.weight, fresh.conv1.weight)
+    no_layer = r"model\.weights\.rgb .*rgb\.pt.* no layer conv1\.weight"
+    with pytest.raises(WeightsError, match=no_layer):
+        build_model(cfg, {"rgb": str(nets["rgb"])})
+
+
 def test_missing_weights_file_names_the_key(tmp_path):
     with pytest.raises(WeightsError, match=r"model\.weights\.hha: no such file .*nope\.pt"):
         initialise(FCN32s(3, WIDTH, source="hha"), {"hha": str(tmp_path / "nope.pt")})

@@ -75,7 +75,8 @@ with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
 PROBES = {
     "table1@late_prop": [["fusion=late_prop", "modality=hha"]],
     "late_overlay": [["fusion=late_overlay", "modality=d"]],
-    "table2": [["model=tripnet"]],
+    "table2": [["fusion=none", "modality=hha"]],
+    "tripnet": [["model=tripnet"]],
 }
 
 
@@ -101,7 +102,7 @@ def twin(tmp_path_factory):
 @pytest.mark.parametrize(
     "stage",
     # TripNet's probe (10 s) is the slow suite's: the two fused stages cover the shared code.
-    [pytest.param(s, marks=pytest.mark.slow) if s == "table2" else s for s in sorted(PROBES)],
+    [pytest.param(s, marks=pytest.mark.slow) if s == "tripnet" else s for s in sorted(PROBES)],
 )
 def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
     """What an experiment stage's job imports is its deps or plumbing: an approach's job
@@ -114,7 +115,12 @@ def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
     assert not any(m.startswith(("trip_exp/report/", "trip_exp/pretraining/")) for m in deps)
 
 
-def test_pretrain_stage_depends_on_every_module_it_runs(tmp_path):
+@pytest.mark.parametrize(
+    ("stage", "overrides"),
+    [("pretrain", ["modality=hha"]), ("pretrain_tripnet", ["model=tripnet", "modality=rgb"])],
+)
+def test_pretrain_stages_depend_on_every_module_they_run(stage, overrides, tmp_path):
+    modality = overrides[-1].split("=")[1]
     used = modules_used(
         f"""
 from hydra import compose, initialize_config_dir
@@ -122,13 +128,13 @@ from trip_exp.config import CONF_DIR
 import trip_exp.app.callbacks
 from trip_exp.pretraining.pretrain import pretrain
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-    cfg = compose("pretrain", ["profile=smoke", "modality=hha"])
-pretrain(cfg, "hha", "{tmp_path}/hha.pt", progress=False)
+    cfg = compose("pretrain", ["profile=smoke", *{overrides!r}])
+pretrain(cfg, "{modality}", "{tmp_path}/net.pt", progress=False)
 """
     )
-    deps = stage_deps("pretrain")
+    deps = stage_deps(stage)
     missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
-    assert not missing, f"dvc.yaml stage pretrain runs {missing} but does not depend on them"
+    assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
 
 
 def test_report_stage_depends_on_the_report_code():
@@ -258,7 +264,7 @@ def test_the_readme_shows_the_committed_results():
 def approaches_of(stage: str) -> list[str]:
     """The approaches an experiment stage runs, read from dvc.yaml and params.yaml: a foreach
     stage's key, a `+sweep=grid_<approach>` command's approach, or the approaches of the
-    `+approach=` files a sweep lists (Table II)."""
+    `+approach=` files its command (or else its sweep) lists (Table II)."""
     import re
 
     from trip_exp.approaches import key as approach_key
@@ -270,9 +276,19 @@ def approaches_of(stage: str) -> list[str]:
     if grid := re.search(r"\+sweep=grid_(\w+)", cmd):
         return [grid[1]]
     params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
-    sweep = re.search(r"\+sweep=\$\{([\w.]+)\}", cmd)[1].split(".")
-    sweep_file = PROJECT_ROOT / "sweeps" / f"{params[sweep[0]][sweep[1]]}.yaml"
-    listed = yaml.safe_load(sweep_file.read_text())["hydra"]["sweeper"]["params"]["+approach"]
+
+    def resolved(value: str) -> str:  # ${a.b} from params.yaml
+        if m := re.fullmatch(r"\$\{([\w.]+)\}", value):
+            a, b = m[1].split(".")
+            return params[a][b]
+        return value
+
+    if on_command_line := re.search(r"\+approach=(\S+)", cmd):
+        listed = resolved(on_command_line[1])
+    else:
+        sweep = resolved(re.search(r"\+sweep=(\S+)", cmd)[1])
+        sweep_file = PROJECT_ROOT / "sweeps" / f"{sweep}.yaml"
+        listed = yaml.safe_load(sweep_file.read_text())["hydra"]["sweeper"]["params"]["+approach"]
     found = set()
     for option in listed.split(","):
         chosen = {"model": "fcn32s_vgg16"}
@@ -324,17 +340,19 @@ def test_every_table_one_approach_of_the_paper_has_its_stage():
     from trip_exp.approaches import every
 
     table1 = {a.name for a in every() if a.table == "I" and a.in_paper}
-    staged = {a for s, names in STAGE_APPROACHES.items() if s != "table2" for a in names}
+    table2 = ("table2", "tripnet")
+    staged = {a for s, names in STAGE_APPROACHES.items() if s not in table2 for a in names}
     assert table1 <= staged <= {a.name for a in every()}
-    assert set(STAGE_APPROACHES["table2"]) == {"none", "tripnet"}
+    assert {a for s in table2 for a in STAGE_APPROACHES[s]} == {"none", "tripnet"}
 
 
 def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on():
     """A change that makes `dvc repro` pretrain again also makes an on-demand net
     (`model.init=twin`) be made again instead of read from the cache."""
-    from trip_exp.result_code import PRETRAIN
+    from trip_exp.result_code import PRETRAIN, PRETRAIN_TRIPNET
 
-    assert {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")} == set(PRETRAIN)
+    for stage, code in (("pretrain", PRETRAIN), ("pretrain_tripnet", PRETRAIN_TRIPNET)):
+        assert {d for d in stage_deps(stage) if d.startswith("trip_exp/")} == set(code), stage
 
 
 def test_an_approach_depends_on_no_other_approach_module_but_its_sources():

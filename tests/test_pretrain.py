@@ -190,6 +190,31 @@ def test_twin_init_makes_once_then_reuses(pretrained):
     assert str(other) != paths["hha"]
 
 
+def test_tripnet_init_twin_makes_its_own_alexnet_and_starts_from_it(pretrained):
+    """TripNet's twin-pretrained net: made on demand beside the FCNs' (never one of theirs),
+    at the profile's own TripNet steps where it gives them, and every layer but fc8 of the
+    fold's net comes from it."""
+    cache, fcns = pretrained
+    cfg = composed("profile=smoke", "model=tripnet")
+    paths = start_weights(cfg)
+    assert list(paths) == ["rgb"] and paths["rgb"] != fcns["rgb"]
+    assert Path(paths["rgb"]).name.startswith("smoke-tripnet-rgb-")
+    record = json.loads(Path(paths["rgb"]).with_suffix(".json").read_text())
+    assert record["spec"]["model"]["name"] == "tripnet" and record["classes"] == list(
+        pretrain.CLASSES
+    )
+    assert record["best_iteration"] <= int(cfg.profile.pretrain.iterations)
+    state = torch.load(paths["rgb"], weights_only=True)
+    assert state["fc8.weight"].shape[0] == len(pretrain.CLASSES)
+    net = build_model(cfg, paths)
+    assert torch.equal(net.conv1.weight, state["conv1.weight"]) and net.fc8.out_features == 2
+    # Its own steps: another cache name, and the FCNs' names do not move.
+    steps = composed("profile=smoke", "model=tripnet", "profile.pretrain.tripnet.iterations=4")
+    assert pretrain.settings(steps)["iterations"] == 4
+    assert pretrain.cache_path(steps, "rgb") != Path(paths["rgb"])
+    assert pretrain.cache_path(composed("profile=smoke"), "rgb") == Path(fcns["rgb"])
+
+
 def test_other_pretraining_code_is_another_cached_net(monkeypatch):
     """A net made by older code (train.py, models/, data/, pretrain.py) is not reused."""
     from trip_exp.tracking import provenance

@@ -31,6 +31,8 @@ PRETRAIN = (
     "trip_exp/training",
     "trip_exp/pretraining",
 )
+# TripNet's AlexNet, pretrained on the same rooms (its own stage): its module is its net.
+PRETRAIN_TRIPNET = (*PRETRAIN, "trip_exp/approaches/__init__.py", "trip_exp/approaches/tripnet.py")
 
 
 def approach_module(name: str) -> str:

@@ -13,6 +13,7 @@ profile:
     iterations: 3000
     val_every: 250
     lr: 1.0e-3
+    tripnet: {iterations: 1000, val_every: 100}   # TripNet's AlexNet: 227-pixel regions
 model:
   width: 0.0625   # channel scale of the nets (1 = the paper's)
   init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise

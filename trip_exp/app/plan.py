@@ -30,6 +30,7 @@ MEASURED = {
         "late_prop": 0.071,
         "tripnet": 0.63,
         "pretrain": 0.035,
+        "pretrain_tripnet": 0.6,  # made on demand in a 1-thread job (its stage, at 2: 0.35)
         "job": 10.0,
         "pretrain_net": 5.0,
     },
@@ -40,6 +41,7 @@ MEASURED = {
         "late_prop": 0.040,
         "tripnet": 0.28,
         "pretrain": 0.025,
+        "pretrain_tripnet": 0.28,  # as its fine-tuning
         "job": 4.0,
         "pretrain_net": 2.0,
     },
@@ -215,16 +217,17 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
         return None
     from trip_exp.approaches import of
     from trip_exp.data.dataset import stream_modalities
-    from trip_exp.pretraining.pretrain import cache_path, needed
+    from trip_exp.pretraining.pretrain import cache_path, file_name, needed, settings
 
     sources = set(needed(cfg, stream_modalities(of(cfg).streams, cfg.modality.name)))
     missing = [m for m in sorted(sources) if not cache_path(cfg, m).is_file()]
+    missing = [file_name(cfg, m).removesuffix(".pt") for m in missing]  # rgb, tripnet-rgb
     missing = [m for m in missing if f"pretrain-{m}" not in planned]
     if not missing:
         return None
     planned.update(f"pretrain-{m}" for m in missing)
     rate = pretraining_rate(cfg)
-    its = int(cfg.profile.pretrain.iterations)
+    its = int(settings(cfg)["iterations"])
     seconds = None if rate is None else (rate * its + overhead(cfg, "pretrain_net")) * len(missing)
     return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
 
@@ -232,7 +235,8 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
 def pretraining_rate(cfg: DictConfig) -> float | None:
     """Seconds per pretraining iteration: this host's finished pretraining runs of the profile
     in the store (any experiment), else `MEASURED`, else None."""
-    return measured_rate(cfg, PRETRAIN_SQL, (), "pretrain")
+    tripnet = cfg.model.name == "tripnet"
+    return measured_rate(cfg, PRETRAIN_SQL, (cfg.model.name,), f"pretrain{'_tripnet' * tripnet}")
 
 
 PRETRAIN_SQL = """
@@ -240,9 +244,11 @@ SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
 JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'pretrain'
 JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
 JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
+LEFT JOIN tags md ON md.run_uuid = r.run_uuid AND md.key = 'model'
 JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
 JOIN params p ON p.run_uuid = r.run_uuid AND p.key = 'pretrain.iterations'
 WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
+  AND COALESCE(md.value, 'fcn32s_vgg16') = ?
 """
 
 

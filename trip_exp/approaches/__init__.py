@@ -138,12 +138,10 @@ INITS = ("weights", "twin", "msra")
 
 def checkpoint_files(cfg) -> dict | None:
     """The checkpoint files the streams start from, by `model.init`: the files named in
-    `model.weights` (weights), none (msra, or a net without FCN-32s streams), or None for
-    twin: the profile's twin-pretrained nets, which the pipeline makes on first use
-    (`pipeline.fold.start_weights`), so that the registry does not depend on pretraining."""
+    `model.weights` (weights), none (msra), or None for twin: the profile's twin-pretrained
+    nets of the approach's model (TripNet: an AlexNet), which the pipeline makes on first
+    use (`pipeline.fold.start_weights`), so that the registry does not depend on pretraining."""
     init = cfg.model.get("init", "weights")
-    if cfg.model.name != "fcn32s_vgg16":  # FCN-32s checkpoints fit FCN-32s streams only
-        return {}
     if init not in INITS:
         raise ValueError(f"model.init must be one of {', '.join(INITS)}, not {init!r}")
     files = {k: v for k, v in dict(cfg.model.get("weights") or {}).items() if v}
@@ -163,7 +161,7 @@ def build_model(cfg, weights: dict | None = None):
     """The approach's network, its streams started from `weights` (checkpoint files by
     source; default: `checkpoint_files`). Seed torch first: new layers draw from its
     generator."""
-    from trip_exp.models import initialise, set_fast_path, streams
+    from trip_exp.models import initialise, initialise_whole, set_fast_path, streams
 
     if weights is None:
         weights = checkpoint_files(cfg)
@@ -173,7 +171,8 @@ def build_model(cfg, weights: dict | None = None):
             "(pipeline.fold.start_weights); pass their files"
         )
     net = of(cfg).build(cfg)
-    if not streams(net):  # no FCN stream (TripNet): nothing to start from a checkpoint
+    if not streams(net):  # no FCN stream (TripNet): the whole net from its own checkpoint
+        initialise_whole(net, weights)
         return net
     # Depth streams start from the HHA net (the authors' code) or from a depth net.
     if cfg.modality.name == "d":

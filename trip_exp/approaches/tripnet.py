@@ -7,7 +7,9 @@ Assumed, since the prototype's paper is not in this repository: regions are squa
 resized to `crop` pixels (227 as AlexNet); a pixel's scores are the mean of the scores of
 the regions covering it. Training uses the FCNs' per-pixel loss on that painted map, which
 weights each region by the pixels it covers (R-CNN would instead label each region by its
-overlap with a hazard).
+overlap with a hazard). The prototype started from ImageNet's AlexNet; the cpu profile's
+stand-in is this net pretrained on the twin's rooms (`python -m trip_exp.pretraining
+model=tripnet`), as the FCNs start from twin-pretrained nets in place of NYUDv2's.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ def _even(channels: int, width: float) -> int:
 
 class TripNet(nn.Module):
     layer_roles = {"fc8": "final"}  # its classifier takes the final layers' rate
+    transplanted = ("conv1", "conv2", "conv3", "conv4", "conv5", "fc6", "fc7")  # not fc8
 
     def __init__(
         self,
@@ -38,6 +41,7 @@ class TripNet(nn.Module):
         region: float = 0.25,
         overlap: float = 0.5,
         crop: int = 227,
+        n_classes: int = N_CLASSES,
     ):
         super().__init__()
         if not 0 < region <= 1 or not 0 <= overlap < 1:
@@ -56,7 +60,7 @@ class TripNet(nn.Module):
         self.pool5 = nn.AdaptiveMaxPool2d(6)  # 6 x 6 at crop 227, also fits smaller crops
         self.fc6 = nn.Linear(c5 * 36, fc)
         self.fc7 = nn.Linear(fc, fc)
-        self.fc8 = nn.Linear(fc, N_CLASSES)
+        self.fc8 = nn.Linear(fc, n_classes)
         self.drop = nn.Dropout(dropout)
         msra_(self)
 
@@ -88,18 +92,21 @@ class TripNet(nn.Module):
         n_regions = cols.shape[-1]
         regions = cols.transpose(1, 2).reshape(n * n_regions, c, side, side)
         regions = F.interpolate(regions, size=(self.crop, self.crop), mode="bilinear")
-        scores = self.classify(regions).view(n, n_regions, N_CLASSES).transpose(1, 2)
-        painted = scores.unsqueeze(2).expand(n, N_CLASSES, side * side, n_regions)
+        classes = self.fc8.out_features
+        scores = self.classify(regions).view(n, n_regions, classes).transpose(1, 2)
+        painted = scores.unsqueeze(2).expand(n, classes, side * side, n_regions)
         total = F.fold(painted.reshape(n, -1, n_regions), (hp, wp), side, stride=stride)
         ones = torch.ones(1, side * side, n_regions, dtype=x.dtype, device=x.device)
         count = F.fold(ones, (hp, wp), side, stride=stride)
         return (total / count)[:, :, :h, :w]
 
 
-def build(cfg):
-    m = cfg.model
-    channels = int(cfg.modality.channels)
-    return TripNet(channels, float(m.width), float(m.dropout), m.region, m.overlap, m.crop)
+def build(cfg, n_classes: int = N_CLASSES):
+    m, channels = cfg.model, int(cfg.modality.channels)
+    width, dropout = float(m.width), float(m.dropout)
+    net = TripNet(channels, width, dropout, m.region, m.overlap, m.crop, n_classes)
+    net.source = cfg.modality.name  # the `model.weights` key it starts from
+    return net
 
 
 APPROACH = Approach(

@@ -234,12 +234,19 @@ class Rooms:
 
 
 @dataclass
+class Steps:  # null: the FCNs' value
+    iterations: int | None = None
+    val_every: int | None = None
+
+
+@dataclass
 class PretrainSettings:
     seed: int = 0
     rooms: Rooms = field(default_factory=Rooms)
     iterations: int = MISSING
     val_every: int = MISSING
     lr: float = MISSING
+    tripnet: Steps = field(default_factory=Steps)  # TripNet's own steps: ~20x an FCN step
 
 
 @dataclass
@@ -296,6 +303,7 @@ class ExperimentConfig:
 @dataclass
 class PretrainConfig:
     data: NetInput = field(default_factory=NetInput)
+    fusion: Any = None  # none: a pretrained net is one stream (model=tripnet chooses it)
     modality: ModalityConfig = field(default_factory=ModalityConfig)
     model: Any = MISSING
     optimiser: Any = MISSING

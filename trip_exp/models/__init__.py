@@ -5,6 +5,14 @@ two-stream base, and starting weights by layer name. Each approach's own net is 
 from __future__ import annotations
 
 from .vgg_fcn import FCN32s, place, set_fast_path
-from .weights import WeightsError, initialise, streams
+from .weights import WeightsError, initialise, initialise_whole, streams
 
-__all__ = ["FCN32s", "WeightsError", "initialise", "place", "set_fast_path", "streams"]
+__all__ = [
+    "FCN32s",
+    "WeightsError",
+    "initialise",
+    "initialise_whole",
+    "place",
+    "set_fast_path",
+    "streams",
+]

@@ -267,6 +267,31 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
     return done
 
 
+def initialise_whole(model: nn.Module, weights) -> list[str]:
+    """A net with no FCN-32s stream (TripNet): every layer it names `transplanted` from the
+    checkpoint of its `source` modality, the class scores fresh; msra when none is set."""
+    key = f"model.weights.{model.source}"
+    path = dict(weights or {}).get(model.source)
+    if not path:
+        return [f"net: {key} not set, msra"]
+    source = load_checkpoint(path, key)
+    own = model.state_dict()
+    names = [f"{layer}.{part}" for layer in model.transplanted for part in ("weight", "bias")]
+    missing = [n for n in names if n not in source]
+    if missing:
+        kind = type(model).__name__
+        raise WeightsError(f"{key} ({path}) has no layer {missing[0]}: not a {kind} checkpoint")
+    bad = [n for n in names if source[n].shape != own[n].shape]
+    if bad:
+        n = bad[0]
+        raise WeightsError(
+            f"{key} ({path}) does not fit the net: {n} {tuple(source[n].shape)} in the file, "
+            f"{tuple(own[n].shape)} in the model (pretrained at another model.width?)"
+        )
+    model.load_state_dict({n: source[n] for n in names}, strict=False)
+    return [f"net: {len(names) // 2} layers from {path}"]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m trip_exp.models.weights")
     sub = parser.add_subparsers(dest="command", required=True)

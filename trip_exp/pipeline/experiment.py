@@ -66,6 +66,7 @@ def source_runs(cfg, approach: Approach, tracker, overrides, progress, roots):
     found, val_losses = {}, []
     for role, (fusion, modality) in approach.sources(cfg.modality.name).items():
         source = source_config(cfg, fusion, modality)
+        source.resume = True  # a finished source is read, never trained again (resume=false too)
         key = resume_key(source, roots)
         parent = tracker.finished_run(key)
         if parent is None:  # `run` takes the source's lock: a sweep's own job may be on it
@@ -175,7 +176,8 @@ def run(cfg: DictConfig, overrides=(), progress: bool = True) -> ApproachOutcome
     job = Job(cfg, approach, name, tracker, folds, samples, root, roots, tuple(overrides),
               progress, weights)  # fmt: skip
     # Two jobs of one sweep may need the same run (a `none` net and late overlay, which reads
-    # it): one trains it while the other waits, then finds it finished.
+    # it): one trains it while the other waits, then finds it finished. The lock is a file
+    # lock on this machine: jobs of one sweep on several nodes can still both train it.
     with named_lock(f"run-{key}"):
         return resumed_or_tracked(job, key)
 

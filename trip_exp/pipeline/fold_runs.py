@@ -30,8 +30,9 @@ class FoldResult:
 def operating_table(points: dict[str, dict[str, float]], trivial: dict[str, float]) -> dict:
     """The fold's operating points as one table (`operating_points.json`, percent): the max-F1
     point, the point at 0.5 and the everything-is-trip predictor, with their thresholds."""
-    # The everything-is-trip predictor is the curves' threshold-0 point: every score is >= 0.
-    everything = {"threshold": 0.0} | trivial
+    # The everything-is-trip predictor is the curves' threshold-0 point (every score is >= 0),
+    # whatever threshold `trivial` was read at.
+    everything = trivial | {"threshold": 0.0}
     rows = {"max F1": points["max_f1"], "at 0.5": points["at_0.5"], "everything trip": everything}
     rows = {name: in_percent(row) for name, row in rows.items()}
     keys = ["threshold", *METRICS]

@@ -7,10 +7,12 @@ profile's own FCN-32s on a multi-class indoor segmentation task rendered by the 
 renderer, on rooms Table I never sees (their own seeds, random looks and layouts), with room
 surfaces and object kinds as classes. The lowest-validation-loss snapshot is written as a state
 dict with Caffe layer names, which `model.weights.*` reads like a converted `.caffemodel`, with
-a JSON record beside it. Every pretraining is an MLflow run (experiment
-`trip_exp-pretrain-<profile>`).
+a JSON record beside it. TripNet's AlexNet (Table II) is pretrained the same way, as the
+stand-in for the ImageNet net its prototype started from. Every pretraining is an MLflow run
+(experiment `trip_exp-pretrain-<profile>`).
 
     python -m trip_exp.pretraining modality=rgb|hha [profile=cpu] [out=PATH]
+    python -m trip_exp.pretraining model=tripnet     # TripNet's AlexNet, on the same rooms
 
 `model.init=twin` (the cpu and smoke profiles' default) makes or reuses these nets on demand,
 cached under `data/cache/pretrained/` by every parameter they depend on.
@@ -43,16 +45,31 @@ class PretrainError(UserError, ValueError):
     """A pretraining setting that cannot work; names the key."""
 
 
+def is_tripnet(cfg: DictConfig) -> bool:
+    return cfg.model.name == "tripnet"
+
+
+def settings(cfg: DictConfig) -> dict:
+    """The profile's `pretrain` block as the configured net trains: TripNet at its own
+    `tripnet` iterations where the profile gives them (a region net costs ~20 FCN steps)."""
+    block = OmegaConf.to_container(cfg.profile.pretrain, resolve=True)
+    steps = {k: v for k, v in (block.pop("tripnet", None) or {}).items() if v is not None}
+    return block | steps if is_tripnet(cfg) else block
+
+
 def spec(cfg: DictConfig, modality: str) -> dict:
     """Everything a pretrained net depends on, its code included; hashed into its cache name."""
-    from trip_exp.result_code import PRETRAIN
+    from trip_exp.result_code import PRETRAIN, PRETRAIN_TRIPNET
     from trip_exp.tracking.provenance import code_fingerprint
 
     p = cfg.profile
-    return {
+    # An FCN's spec has no model key: its nets keep the names and records they had before
+    # TripNet was pretrained too.
+    net = ("name", "region", "overlap", "crop") if is_tripnet(cfg) else ()
+    return ({"model": {k: cfg.model[k] for k in net}} if net else {}) | {
         "version": PRETRAIN_VERSION,
         "modality": modality,
-        "pretrain": OmegaConf.to_container(p.pretrain, resolve=True),
+        "pretrain": settings(cfg),
         "optimiser": optimiser_recipe(float(p.pretrain.lr)),
         "render": [int(p.twin.height), int(p.twin.width)],
         "input": [int(cfg.data.input.height), int(cfg.data.input.width)],
@@ -64,7 +81,7 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "channels_last": bool(cfg.train.channels_last),
         "fast_path": bool(cfg.train.fast_path),
         "amp": bool(cfg.train.amp),
-        "code": code_fingerprint(PRETRAIN),
+        "code": code_fingerprint(PRETRAIN_TRIPNET if is_tripnet(cfg) else PRETRAIN),
     }
 
 
@@ -75,8 +92,13 @@ def spec_hash(s: dict) -> str:
 def cache_path(cfg: DictConfig, modality: str) -> Path:
     cache = Path(os.environ.get("TRIP_EXP_DATA", "data/cache"))
     cache = cache if cache.is_absolute() else PROJECT_ROOT / cache
-    s = spec(cfg, modality)
-    return cache / "pretrained" / f"{cfg.profile.name}-{modality}-{spec_hash(s)}.pt"
+    s, net = spec(cfg, modality), "tripnet-" if is_tripnet(cfg) else ""
+    return cache / "pretrained" / f"{cfg.profile.name}-{net}{modality}-{spec_hash(s)}.pt"
+
+
+def file_name(cfg: DictConfig, modality: str) -> str:
+    """`<modality>.pt` for an FCN-32s, `tripnet-<modality>.pt` for TripNet's AlexNet."""
+    return f"tripnet-{modality}.pt" if is_tripnet(cfg) else f"{modality}.pt"
 
 
 # --- training ------------------------------------------------------------------------------------
@@ -100,13 +122,13 @@ def optimiser_recipe(lr: float) -> dict:
 
 def _train_cfg(cfg: DictConfig) -> DictConfig:
     """The `train()` settings of a pretraining."""
-    p = cfg.profile.pretrain
-    optimiser = optimiser_recipe(float(p.lr))
+    p = settings(cfg)
+    optimiser = optimiser_recipe(float(p["lr"]))
     return OmegaConf.create(
         {
             "train": {
-                "iterations": int(p.iterations),
-                "val_every": int(p.val_every),
+                "iterations": int(p["iterations"]),
+                "val_every": int(p["val_every"]),
                 "device": cfg.train.device,
                 "amp": bool(cfg.train.amp),
                 "channels_last": bool(cfg.train.channels_last),
@@ -144,12 +166,15 @@ def experiment_name(cfg: DictConfig) -> str:
 def check(cfg: DictConfig, modality: str) -> None:
     if modality not in MODALITIES:
         raise PretrainError(f"modality={modality}: pretraining makes {', '.join(MODALITIES)} nets")
-    p = cfg.profile.get("pretrain")
-    if p is None:
+    if cfg.profile.get("pretrain") is None:
         raise PretrainError(f"profile={cfg.profile.name} has no `pretrain` settings")
+    if cfg.model.name not in ("fcn32s_vgg16", "tripnet"):
+        raise PretrainError(f"model={cfg.model.name}: pretraining makes fcn32s_vgg16 and tripnet")
+    p, own = settings(cfg), cfg.profile.pretrain.get("tripnet") or {}
     for key in ("iterations", "val_every"):
+        where = "tripnet." if is_tripnet(cfg) and own.get(key) is not None else ""
         if int(p[key]) < 1:
-            raise PretrainError(f"profile.pretrain.{key} must be at least 1, not {p[key]}")
+            raise PretrainError(f"profile.pretrain.{where}{key} must be at least 1, not {p[key]}")
 
 
 def pretrain(
@@ -181,6 +206,7 @@ def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
 
     return {
         "level": "pretrain",
+        "model": cfg.model.name,
         "metric_unit": "percent",  # its IoUs, like every run's metrics (scoring.metrics.UNIT_TAG)
         "modality": modality,
         "profile": cfg.profile.name,
@@ -190,13 +216,17 @@ def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
         "mlflow.source.git.dirty": git["dirty"],
         "mlflow.source.name": "python -m trip_exp.pretraining",
         "mlflow.source.type": "LOCAL",
-        "mlflow.note.content": f"The twin-pretrained {modality} FCN-32s of the "
-        f"{cfg.profile.name} profile: the CPU stand-in for the NYUDv2 nets the paper starts from.",
+        "mlflow.note.content": (
+            f"The twin-pretrained {modality} TripNet (AlexNet) of the {cfg.profile.name} "
+            "profile: the CPU stand-in for the ImageNet AlexNet the prototype started from."
+            if is_tripnet(cfg)
+            else f"The twin-pretrained {modality} FCN-32s of the {cfg.profile.name} profile: "
+            "the CPU stand-in for the NYUDv2 nets the paper starts from."
+        ),
     } | {f"version.{k}": v for k, v in library_versions().items()}
 
 
 def _pretrain(cfg, modality, out, progress, experiment) -> dict:
-    from trip_exp.models import FCN32s, set_fast_path
     from trip_exp.tracking.provenance import flat_params, git_state
     from trip_exp.tracking.runs import Tracker
     from trip_exp.tracking.store import tracking_uri
@@ -204,23 +234,21 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
 
     check(cfg, modality)
     s, seed = spec(cfg, modality), int(cfg.profile.pretrain.seed)
-    print(f"pretraining the {modality} net ({cfg.profile.name} profile)", flush=True)
+    name = f"pretrain-{file_name(cfg, modality).removesuffix('.pt')}"  # pretrain-tripnet-rgb
+    print(f"{name} ({cfg.profile.name} profile)", flush=True)
     train_set, val_set = _frames(cfg, modality, progress)
     torch.manual_seed(seed)
-    channels = 1 if modality == "d" else 3
-    width, dropout = float(cfg.model.width), float(cfg.model.dropout)
-    model = FCN32s(channels, width, dropout, source=modality, n_classes=len(CLASSES))
-    set_fast_path(model, bool(cfg.train.fast_path))
+    model = _net(cfg, modality)
     tcfg = _train_cfg(cfg)
     tracker = Tracker(tracking_uri(cfg), experiment or experiment_name(cfg))
     git = git_state()
-    with tracker.run(f"pretrain-{modality}", _tags(cfg, modality, s, git)) as run_id:
+    with tracker.run(name, _tags(cfg, modality, s, git)) as run_id:
         tracker.client.log_dict(run_id, s, "spec.json")
         tracker.log_params(run_id, flat_params(OmegaConf.create(s)))
         if git["diff"]:
             tracker.client.log_text(run_id, git["diff"], "git.diff")
         live = tracker.live_losses(run_id)
-        desc = f"pretrain {modality}"
+        desc = name.replace("-", " ", 1)  # pretrain tripnet-rgb
         result = train(model, train_set, val_set, tcfg, seed, desc, progress, on_validate=live)
         miou, per_class = mean_iou(model, val_set, tcfg)
         record = {
@@ -243,11 +271,27 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
         tracker.log_metrics(run_id, iou)
         _save(tracker, run_id, model, record, Path(out))
     print(
-        f"pretrained {modality}: val mIoU {100 * miou:.1f}% over {len(CLASSES)} classes, best "
+        f"{name.removeprefix('pretrain-')} pretrained: val mIoU {100 * miou:.1f}% over "
+        f"{len(CLASSES)} classes, best "
         f"iteration {result.best_iteration}/{result.iterations}, {result.seconds:.0f} s -> {out}",
         flush=True,
     )
     return record
+
+
+def _net(cfg, modality: str):
+    """The net to pretrain, with one score per room class."""
+    from trip_exp.models import FCN32s, set_fast_path
+
+    if is_tripnet(cfg):  # imported here: the FCNs' pretraining does not run TripNet's code
+        from trip_exp.approaches import tripnet
+
+        return tripnet.build(cfg, n_classes=len(CLASSES))
+    channels = 1 if modality == "d" else 3
+    width, dropout = float(cfg.model.width), float(cfg.model.dropout)
+    model = FCN32s(channels, width, dropout, source=modality, n_classes=len(CLASSES))
+    set_fast_path(model, bool(cfg.train.fast_path))
+    return model
 
 
 def _save(tracker, run_id: str, model, record: dict, out: Path) -> None:
@@ -277,8 +321,8 @@ def needed(cfg: DictConfig, modalities: list[str]) -> list[str]:
     """Which pretrained nets streams reading these modalities (`dataset.stream_modalities`)
     start from: rgb for colour, hha for HHA, `model.depth_from` (hha or d) for depth; early
     fusion's extra first-layer filters come from the second modality's net."""
-    if cfg.model.name != "fcn32s_vgg16":
-        return []
+    if is_tripnet(cfg):
+        return list(modalities)  # its own AlexNet, pretrained on the same rooms
     depth = cfg.model.get("depth_from", "hha")
     return [depth if m == "d" else m for m in modalities]
 
@@ -316,7 +360,7 @@ def _main() -> None:
             if cfg.out:
                 out = Path(cfg.out)
             elif cfg.out_dir:
-                out = Path(cfg.out_dir) / f"{modality}.pt"
+                out = Path(cfg.out_dir) / file_name(cfg, modality)
             else:
                 out = cache_path(cfg, modality)
             if not (cfg.out or cfg.out_dir) and out.is_file():

@@ -150,7 +150,7 @@ def in_percent(values: dict) -> dict:
     `trivial_<m>` for m in METRICS (arrays too); thresholds, losses and times as they are."""
 
     def is_metric(key: str) -> bool:
-        return key.removeprefix("trivial_").split(".")[0].removesuffix("_at_0.5") in METRICS
+        return key.removeprefix("trivial_").removesuffix("_at_0.5").split(".")[0] in METRICS
 
     return {k: 100 * v if is_metric(k) else v for k, v in values.items()}
 
