@@ -339,3 +339,20 @@ def test_the_pretraining_optimiser_is_conf_optimiser_adam_whatever_the_job_says(
         opt = OmegaConf.to_container(_train_cfg(cfg).optimiser)
         assert opt == expected | {"lr": cfg.profile.pretrain.lr}
         assert spec(cfg, "hha")["optimiser"] == opt  # in the cache key
+
+
+def test_tripnet_pretraining_is_colour_only_and_names_its_own_steps():
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        hha = compose("pretrain", ["profile=smoke", "model=tripnet", "modality=hha"])
+        zero = compose(
+            "pretrain", ["profile=cpu", "model=tripnet", "profile.pretrain.tripnet.iterations=0"]
+        )
+        fcn = compose("pretrain", ["profile=cpu", "profile.pretrain.tripnet.iterations=0"])
+    with pytest.raises(pretrain.PretrainError, match="model=tripnet takes modality=rgb"):
+        pretrain.check(hha, "hha")
+    with pytest.raises(
+        pretrain.PretrainError, match=r"profile\.pretrain\.tripnet\.iterations must"
+    ):
+        pretrain.check(zero, "rgb")
+    pretrain.check(fcn, "rgb")  # the FCNs' steps are their own
+    assert pretrain.settings(fcn)["iterations"] == 3000

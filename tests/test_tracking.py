@@ -144,6 +144,8 @@ def test_every_smoke_job_and_net_gets_an_estimate(sweep, tmp_path, monkeypatch):
         assert seconds is not None and seconds >= 1, (name, lines)
     assert not any("no measurement" in line or "~0 s" in line for line in said), said
     assert any("pretrains the" in line for line in said)
+    if sweep == "table2":  # TripNet's own AlexNet, apart from the colour FCN's net
+        assert any("pretrains the tripnet-rgb net" in line for line in said), said
 
 
 def test_the_pretraining_experiment_has_its_own_description_and_metric(tmp_path):

@@ -170,6 +170,8 @@ def check(cfg: DictConfig, modality: str) -> None:
         raise PretrainError(f"profile={cfg.profile.name} has no `pretrain` settings")
     if cfg.model.name not in ("fcn32s_vgg16", "tripnet"):
         raise PretrainError(f"model={cfg.model.name}: pretraining makes fcn32s_vgg16 and tripnet")
+    if is_tripnet(cfg) and modality != "rgb":
+        raise PretrainError(f"model=tripnet takes modality=rgb (colour only), not {modality}")
     p, own = settings(cfg), cfg.profile.pretrain.get("tripnet") or {}
     for key in ("iterations", "val_every"):
         where = "tripnet." if is_tripnet(cfg) and own.get(key) is not None else ""

@@ -176,9 +176,10 @@ def protocol(rows: list[Row]) -> list[dict]:
 def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
     runs = pooled_runs(rows)
     tags = runs[0].data.tags if runs else {}
+    # By file, not by source key: TripNet's colour net is another file than the colour FCN's.
     weights = sorted(
         {
-            (k.split(".", 1)[1], v)
+            (Path(x.data.tags.get(f"weights.{k.split('.', 1)[1]}", k.split(".", 1)[1])).name, v)
             for x in runs
             for k, v in x.data.tags.items()
             if k.startswith("weights_digest.")

@@ -14,6 +14,7 @@ footer: |
            at 3 seeds in 46-53 min on a 2-core CPU (`dvc repro`, 2 jobs side by side); one
            approach 1-3 min once its nets are pretrained (dvc's data/pretrained, or a warm
            cache), 4-6 min on a fresh cache (it pretrains its two nets first, ~1.5 min each);
+           TripNet (model=tripnet, Table II's one fold) ~6 min, ~16 on a fresh cache (its AlexNet);
            `dry_run=true` estimates a command from the runs you made
     paper  the paper's setting: 540 x 960, VGG16 at width 1, Caffe SGD; needs a GPU and the
            NYUDv2 weights (model.weights.rgb=... model.weights.hha=...); not measured here
