@@ -16,7 +16,7 @@ import yaml
 
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.report.build import main as report_main
-from trip_exp.scoring.metrics import THRESHOLDS, UNIT_TAG, in_percent
+from trip_exp.scoring.metrics import METRICS, THRESHOLDS, UNIT_TAG, in_percent
 from trip_exp.tracking.plots import curves_csv
 from trip_exp.tracking.runs import Tracker
 
@@ -110,6 +110,25 @@ def test_a_store_of_fractions_gives_the_same_report_as_one_of_percent(tmp_path):
     assert "**42.0** ± 2.8" in row
     header, first = (out["percent"] / "curves/table1-none-hha.csv").read_text().splitlines()[:2]
     assert header.startswith("threshold,precision") and float(first.split(",")[2]) == 100.0
+
+
+def test_reporting_the_same_runs_again_adds_no_metric_history(tmp_path):
+    """The intervals go onto the approach run once; a second report of the unchanged runs
+    leaves its metric history as it was, a changed interval is logged."""
+    from types import SimpleNamespace
+
+    from trip_exp.report.logged import log_intervals
+
+    tracker = Tracker(f"sqlite:///{tmp_path}/again.db", "again")
+    run_id = add_run(tracker, "none", "hha", 0.4, val_loss=0.2)
+    lengths = []
+    for low in (30.0, 30.0, 31.0):  # each report reads the runs afresh
+        run, ci = tracker.client.get_run(run_id), {m: (low, 50.0) for m in METRICS}
+        row = SimpleNamespace(run=run, ci=ci)
+        log_intervals(tracker.client, [row])
+        lengths.append(len(tracker.client.get_metric_history(run_id, "ci95_low.f1")))
+    assert lengths == [1, 1, 2]
+    assert tracker.client.get_run(run_id).data.metrics["ci95_low.f1"] == 31.0
 
 
 def test_report_tables_select_by_validation_loss(tmp_path, capsys):

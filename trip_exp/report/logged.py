@@ -16,23 +16,13 @@ def log_report_run(uri: str, experiment: str, verdicts, tmp: Path, rows: list[Ro
     """The claims' verdicts and each approach's intervals in MLflow: the intervals on the
     approach runs, the rest on a report run that ends FINISHED, or FAILED / KILLED with the
     reason like any other run."""
-    from mlflow.entities import Metric
 
     from trip_exp.tracking.provenance import git_state
     from trip_exp.tracking.runs import Tracker
 
     tracker = Tracker(uri, experiment)
     client = tracker.client
-
-    for r in rows:
-        if r.run is not None and r.ci is not None:
-            now = int(time.time() * 1000)
-            ms = [
-                Metric(f"ci95_{side}.{m}", r.ci[m][i] / percent_per_unit(r.run), now, 0)
-                for m in METRICS
-                for i, side in enumerate(("low", "high"))
-            ]
-            client.log_batch(r.run.info.run_id, metrics=ms)
+    log_intervals(client, rows)
     note = (
         "Tables I and II of McMahon et al. (RA-L 2017) rebuilt from this experiment's runs: "
         "`table1.json` / `table2.json` (ours, our 95 % interval, the paper's), the figures "
@@ -49,6 +39,24 @@ def log_report_run(uri: str, experiment: str, verdicts, tmp: Path, rows: list[Ro
     }
     with tracker.run("report", tags) as rid:
         _log_report(client, rid, verdicts, tmp, rows)
+
+
+def log_intervals(client, rows: list[Row]) -> None:
+    """Each row's 95 % intervals onto its approach run (`ci95_low.f1`, ...), in the run's unit;
+    a report of the same runs again adds no history."""
+    from mlflow.entities import Metric
+
+    for r in rows:
+        if r.run is None or r.ci is None:
+            continue
+        now = int(time.time() * 1000)
+        ms = [
+            Metric(f"ci95_{side}.{m}", r.ci[m][i] / percent_per_unit(r.run), now, 0)
+            for m in METRICS
+            for i, side in enumerate(("low", "high"))
+        ]
+        if any(r.run.data.metrics.get(m.key) != m.value for m in ms):
+            client.log_batch(r.run.info.run_id, metrics=ms)
 
 
 def _log_report(client, rid: str, verdicts, tmp: Path, rows: list[Row]) -> None:
