@@ -477,6 +477,25 @@ def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
     assert setting_of({}, "train.iterations") == "?"
 
 
+def test_the_protocol_sets_tripnets_start_beside_the_prototypes():
+    from types import SimpleNamespace
+
+    from trip_exp.report.html import TRIPNET_START, protocol
+
+    def row(key, **params):
+        return SimpleNamespace(key=key, run=SimpleNamespace(data=SimpleNamespace(params=params)))
+
+    colour = {"model.weights.rgb": "data/pretrained/rgb.pt"}
+    fcn = row("none-rgb", **colour, **{"optimiser.name": "adam", "optimiser.lr": "0.0001"})
+    tripnet = row("tripnet", **{"model.weights.rgb": "data/pretrained/tripnet-rgb.pt"})
+    lines = {line["label"]: line for line in protocol([fcn, tripnet])}
+    assert lines["TripNet's net"]["paper"] == TRIPNET_START
+    assert lines["TripNet's net"]["ours"] == "data/pretrained/tripnet-rgb.pt"
+    assert lines["Colour stream's net"]["ours"] == "data/pretrained/rgb.pt"  # the FCN's
+    assert lines["Optimiser, base rate"]["ours"] == "adam, lr 0.0001"
+    assert "TripNet's net" not in {line["label"] for line in protocol([fcn])}
+
+
 def test_the_training_figure_smooths_long_runs_and_still_draws_short_ones():
     from trip_exp.report.figures import running_mean
 

@@ -29,18 +29,20 @@ FIGURES = {
 }
 # The protocol rows: what a reader compares, as the config keys a run logs. The paper's
 # column is the `paper` profile, which encodes the paper's setting (docs/facts.md).
-PROTOCOL = (
-    ("Data", ("data.name",)),
-    ("Input size (h x w)", ("data.input.height", "data.input.width")),
-    ("Net width (1 = VGG16)", ("model.width",)),
-    ("Streams start from", ("model.init",)),
-    ("Colour stream's net", ("model.weights.rgb",)),
-    ("Optimiser", ("optimiser.name", "optimiser.lr")),
-    ("Iterations per fold", ("train.iterations",)),
-    ("Validation every", ("train.val_every",)),
-    ("Folds", ("folds.name",)),
-    ("Grid", ("grid",)),
+PROTOCOL = (  # label, the params shown, how several are joined
+    ("Data", ("data.name",), ""),
+    ("Input size (h x w)", ("data.input.height", "data.input.width"), " x "),
+    ("Net width (1 = VGG16)", ("model.width",), ""),
+    ("Streams start from", ("model.init",), ""),
+    ("Colour stream's net", ("model.weights.rgb",), ""),
+    ("Optimiser, base rate", ("optimiser.name", "optimiser.lr"), ", lr "),
+    ("Iterations per fold", ("train.iterations",), ""),
+    ("Validation every", ("train.val_every",), ""),
+    ("Folds", ("folds.name",), ""),
+    ("Grid", ("grid",), ""),
 )
+# The paper's TripNet is its earlier prototype, an AlexNet fine-tuned from ImageNet's.
+TRIPNET_START = "ImageNet's AlexNet (the prototype's)"
 
 
 def pooled_runs(rows: list[Row]) -> list:
@@ -166,10 +168,14 @@ def protocol(rows: list[Row]) -> list[dict]:
     paper = flat_params(composed(setting))
     ours = next((r.run.data.params for r in rows if r.run is not None), {})
     out = []
-    for label, keys in PROTOCOL:
-        theirs = " x ".join(setting_of(paper, k) for k in keys)
-        mine = " x ".join(setting_of(ours, k) for k in keys)
+    for label, keys, joiner in PROTOCOL:
+        theirs = joiner.join(setting_of(paper, k) for k in keys)
+        mine = joiner.join(setting_of(ours, k) for k in keys)
         out.append({"label": label, "paper": theirs, "ours": mine, "same": theirs == mine})
+    tripnet = next((r.run for r in rows if r.key == "tripnet" and r.run is not None), None)
+    if tripnet is not None:
+        mine = setting_of(tripnet.data.params, "model.weights.rgb")
+        out.append({"label": "TripNet's net", "paper": TRIPNET_START, "ours": mine, "same": False})
     return out
 
 

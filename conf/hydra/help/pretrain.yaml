@@ -1,7 +1,7 @@
 # `python -m trip_exp.pretraining --help`: the pretraining command, its options and cost.
 app_name: trip_exp.pretraining
 header: |
-  trip_exp.pretraining: the twin-pretrained FCN-32s of one modality (rgb, hha or d), the CPU
+  trip_exp.pretraining: the twin-pretrained FCN-32s of one modality (rgb, hha or d; model=tripnet: TripNet's AlexNet), the CPU
   stand-in for the paper's NYUDv2 nets. It renders its own twin rooms (the profile's
   `pretrain.rooms`), trains with conf/optimiser/adam.yaml at `profile.pretrain.lr`, keeps the
   snapshot with the lowest validation loss (its validation mIoU recorded), and logs a run to the experiment
