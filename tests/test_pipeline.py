@@ -182,6 +182,21 @@ def test_what_dvc_repro_writes_does_not_make_the_code_dirty(tmp_path):
     )
 
 
+def test_the_reports_staging_folder_does_not_make_the_code_dirty():
+    """The report writes into `.report-*/` beside its output folder (the project root for
+    `--out results`) while it records the git state: git must not see that folder, or every
+    committed report says "dirty"."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(dir=PROJECT_ROOT, prefix=".report-") as tmp:
+        Path(tmp, "table1.md").write_text("staged\n")
+        seen = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=normal", "--", tmp],
+            cwd=PROJECT_ROOT, capture_output=True, text=True, check=True,
+        ).stdout  # fmt: skip
+    assert seen == ""
+
+
 def test_check_results_names_stages_whose_code_changed_since_the_lock(tmp_path):
     """A two-stage pipeline like ours: committed data (cache: false) and a committed result.
     Up to date in a fresh clone; stale once the training code changes or the data is gone."""
