@@ -496,6 +496,22 @@ def test_the_protocol_sets_tripnets_start_beside_the_prototypes():
     assert "TripNet's net" not in {line["label"] for line in protocol([fcn])}
 
 
+def test_provenance_names_each_starting_net_once_by_file():
+    """TripNet's net and the colour FCN's are both `weights.rgb`: two files, two lines; the
+    same file in several runs, one line."""
+    from types import SimpleNamespace
+
+    from trip_exp.report.html import starting_nets
+
+    def run(path, digest):
+        tags = {"weights.rgb": path, "weights_digest.rgb": digest, "seed": "0"}
+        return SimpleNamespace(data=SimpleNamespace(tags=tags))
+
+    runs = [run("data/pretrained/rgb.pt", "aa"), run("data/pretrained/rgb.pt", "aa")]
+    runs.append(run("data/pretrained/tripnet-rgb.pt", "bb"))
+    assert starting_nets(runs) == [("rgb.pt", "aa"), ("tripnet-rgb.pt", "bb")]
+
+
 def test_the_training_figure_smooths_long_runs_and_still_draws_short_ones():
     from trip_exp.report.figures import running_mean
 

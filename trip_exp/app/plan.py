@@ -235,8 +235,8 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
 def pretraining_rate(cfg: DictConfig) -> float | None:
     """Seconds per pretraining iteration: this host's finished pretraining runs of the profile
     in the store (any experiment), else `MEASURED`, else None."""
-    tripnet = cfg.model.name == "tripnet"
-    return measured_rate(cfg, PRETRAIN_SQL, (cfg.model.name,), f"pretrain{'_tripnet' * tripnet}")
+    measured = "pretrain_tripnet" if cfg.model.name == "tripnet" else "pretrain"
+    return measured_rate(cfg, PRETRAIN_SQL, (cfg.model.name,), measured)
 
 
 PRETRAIN_SQL = """

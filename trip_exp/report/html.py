@@ -179,18 +179,22 @@ def protocol(rows: list[Row]) -> list[dict]:
     return out
 
 
+def starting_nets(runs) -> list[tuple[str, str]]:
+    """(file name, digest) of every net the runs started from (`pipeline.fold_runs.weight_tags`),
+    by file, not by source key: TripNet's colour net is another file than the colour FCN's."""
+    nets = set()
+    for run in runs:
+        for key, digest in run.data.tags.items():
+            if key.startswith("weights_digest."):
+                source = key.removeprefix("weights_digest.")
+                nets.add((Path(run.data.tags.get(f"weights.{source}", source)).name, digest))
+    return sorted(nets)
+
+
 def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
     runs = pooled_runs(rows)
     tags = runs[0].data.tags if runs else {}
-    # By file, not by source key: TripNet's colour net is another file than the colour FCN's.
-    weights = sorted(
-        {
-            (Path(x.data.tags.get(f"weights.{k.split('.', 1)[1]}", k.split(".", 1)[1])).name, v)
-            for x in runs
-            for k, v in x.data.tags.items()
-            if k.startswith("weights_digest.")
-        }
-    )
+    weights = starting_nets(runs)
     link = uri.rstrip("/") if uri.startswith(("http://", "https://")) else None
     return {
         "commit": git.get("commit", "?"),
