@@ -198,12 +198,13 @@ stages:
       - results/runs/late_overlay.json:
           cache: false
   table2:
-    # Table II's FCN rows (sweeps/table2.yaml's split, without TripNet, which starts from its
-    # own net: the next stage).
+    # Table II (sweeps/table2.yaml's split): TripNet from its own net, then the colour and HHA
+    # FCNs; TripNet's seeds first, so the FCNs' short jobs fill the other core beside them.
     cmd: >-
-      python -m trip_exp -m +approach=${table2.fcns} folds=${table2.folds} seed=${seeds}
+      python -m trip_exp -m +approach=${table2.approaches} folds=${table2.folds} seed=${seeds}
       profile=${profile} data.root=${data} data.hha_root=${hha}
       model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
+      model.weights.tripnet=${weights.tripnet}
       tracking.experiment=dvc-${profile} receipt=results/runs/table2.json ${launch}
     deps:
       - ${data}
@@ -211,6 +212,7 @@ stages:
       - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
       - data/pretrained/hha.pt
       - data/pretrained/d.pt
+      - ${weights.tripnet}
       - requirements.lock  # the same code on other library versions is another program
       - trip_exp/config
       - trip_exp/data/__init__.py
@@ -223,6 +225,7 @@ stages:
       - trip_exp/pipeline
       - trip_exp/approaches/__init__.py
       - trip_exp/approaches/none.py
+      - trip_exp/approaches/tripnet.py
       - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
       - conf/modality
       - conf/model
@@ -233,44 +236,6 @@ stages:
       - conf/fusion/none.yaml
       - conf/approach/none_hha.yaml
       - conf/approach/none_rgb.yaml
-    params:
-      - profile
-      - seeds
-      - weights
-      - table2
-    outs:
-      - results/runs/table2.json:
-          cache: false
-  tripnet:
-    cmd: >-
-      python -m trip_exp -m +approach=tripnet folds=${table2.folds} seed=${seeds}
-      profile=${profile} data.root=${data} data.hha_root=${hha}
-      model.init=weights model.weights.rgb=${weights.tripnet}
-      tracking.experiment=dvc-${profile} receipt=results/runs/tripnet.json ${launch}
-    deps:
-      - ${data}
-      - ${hha}
-      - ${weights.tripnet}  # the net, not its record
-      - requirements.lock  # the same code on other library versions is another program
-      - trip_exp/config
-      - trip_exp/data/__init__.py
-      - trip_exp/data/layout.py
-      - trip_exp/data/folds.py
-      - trip_exp/data/dataset.py
-      - trip_exp/models
-      - trip_exp/training
-      - trip_exp/scoring
-      - trip_exp/pipeline
-      - trip_exp/approaches/__init__.py
-      - trip_exp/approaches/tripnet.py
-      - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
-      - conf/modality
-      - conf/model
-      - conf/data
-      - conf/folds
-      - conf/optimiser
-      - conf/profile
-      - conf/fusion/none.yaml
       - conf/approach/tripnet.yaml
     params:
       - profile
@@ -278,7 +243,7 @@ stages:
       - weights
       - table2
     outs:
-      - results/runs/tripnet.json:
+      - results/runs/table2.json:
           cache: false
   report:
     cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
@@ -300,7 +265,6 @@ stages:
       - results/runs/late_prop.json
       - results/runs/late_overlay.json
       - results/runs/table2.json
-      - results/runs/tripnet.json
     outs:
       - results/table1.md:
           cache: false

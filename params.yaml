@@ -32,6 +32,6 @@ table1:
   late_prop: {modality: "d,hha"}
 # Late overlay combines the `none` stage's nets: colour and each modality.
 late_overlay: {modality: "d,hha"}
-# Table II (sweeps/table2.yaml): TripNet, HHA and colour on the ground-floor split; the colour
-# and HHA FCNs in the table2 stage, TripNet in its own (it starts from its own net).
-table2: {folds: ground_floor, fcns: "none_hha,none_rgb"}
+# Table II (sweeps/table2.yaml): TripNet, HHA and colour on the ground-floor split, one
+# multirun (TripNet first: its jobs are the long ones).
+table2: {folds: ground_floor, approaches: "tripnet,none_hha,none_rgb"}

@@ -213,26 +213,62 @@ def test_mid_and_late_streams_come_from_their_own_nets(nets):
     assert torch.equal(late.rgb.fc6.bias, colour["fc6.bias"])
 
 
-def test_tripnet_starts_from_its_own_pretrained_net_with_a_fresh_classifier(tmp_path, nets):
-    """TripNet's twin-pretrained AlexNet (13 room classes) gives every layer but fc8; an
-    FCN-32s file under the same key is refused by name, and no file means msra."""
+def test_tripnet_starts_from_its_own_pretrained_net_with_a_fresh_classifier(
+    tmp_path, nets, caplog, monkeypatch
+):
+    """TripNet's twin-pretrained AlexNet (13 room classes, `model.weights.tripnet`) gives
+    every layer but fc8, and says so once; the colour FCN's file beside it is not read, an
+    FCN-32s file under TripNet's key is refused by name, and no file means msra."""
+    from trip_exp.models import weights
+
+    monkeypatch.setattr(weights, "_said", set())
     cfg = composed("model=tripnet", "model.init=weights")
     torch.manual_seed(5)
     pretrained = TripNet(3, float(cfg.model.width), n_classes=13)
     path = tmp_path / "tripnet-rgb.pt"
     torch.save(pretrained.state_dict(), path)
-    torch.manual_seed(0)
-    net = build_model(cfg, {"rgb": str(path)})
+    with caplog.at_level("INFO"):
+        for _ in range(2):  # two folds
+            torch.manual_seed(0)
+            net = build_model(cfg, {"rgb": str(nets["rgb"]), "tripnet": str(path)})
     for layer in TripNet.transplanted:
         assert torch.equal(getattr(net, layer).weight, getattr(pretrained, layer).weight), layer
+    said = [r.message for r in caplog.records if "layers from" in r.message]
+    assert said == [f"net: 7 layers from {path}"]
     assert net.fc8.out_features == 2
     torch.manual_seed(0)
     fresh = build_model(cfg, {})
     assert torch.equal(net.fc8.weight, fresh.fc8.weight)  # the classifier: the seed's msra
     assert not torch.equal(net.conv1.weight, fresh.conv1.weight)
-    no_layer = r"model\.weights\.rgb .*rgb\.pt.* no layer conv1\.weight"
+    no_layer = r"model\.weights\.tripnet .*rgb\.pt.* no layer conv1\.weight"
     with pytest.raises(WeightsError, match=no_layer):
-        build_model(cfg, {"rgb": str(nets["rgb"])})
+        build_model(cfg, {"tripnet": str(nets["rgb"])})
+
+
+def test_each_net_reads_only_its_own_weights_keys():
+    """One command line names every net of a multirun (dvc.yaml's table2 stage); each
+    approach's `checkpoint_files` keeps the keys its streams read, so its tags and resume
+    key name no file it never read."""
+    from trip_exp.approaches import checkpoint_files
+
+    named = [f"model.weights.{k}={k}.pt" for k in ("rgb", "hha", "d", "tripnet")]
+    files = {
+        a: checkpoint_files(composed("model.init=weights", *named, *o))
+        for a, o in {
+            "tripnet": ["model=tripnet"],
+            "none_rgb": ["fusion=none", "modality=rgb"],
+            "none_d": ["fusion=none", "modality=d", "model.depth_from=d"],
+            "mid_hha": ["fusion=mid", "modality=hha"],
+            "early_d": ["fusion=early", "modality=d", "model.depth_from=hha"],
+        }.items()
+    }
+    assert files == {
+        "tripnet": {"tripnet": "tripnet.pt"},
+        "none_rgb": {"rgb": "rgb.pt"},
+        "none_d": {"d": "d.pt"},
+        "mid_hha": {"rgb": "rgb.pt", "hha": "hha.pt"},
+        "early_d": {"rgb": "rgb.pt", "hha": "hha.pt"},
+    }
 
 
 def test_missing_weights_file_names_the_key(tmp_path):

@@ -355,10 +355,12 @@ def test_every_table_one_approach_of_the_paper_has_its_stage():
     from trip_exp.approaches import every
 
     table1 = {a.name for a in every() if a.table == "I" and a.in_paper}
-    table2 = ("table2", "tripnet")
-    staged = {a for s, names in STAGE_APPROACHES.items() if s not in table2 for a in names}
+    staged = {a for s, names in STAGE_APPROACHES.items() if s != "table2" for a in names}
     assert table1 <= staged <= {a.name for a in every()}
-    assert {a for s in table2 for a in STAGE_APPROACHES[s]} == {"none", "tripnet"}
+    assert set(STAGE_APPROACHES["table2"]) == {"none", "tripnet"}
+    # TripNet's jobs, the long ones, are dispatched first (the sweep's order)
+    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    assert params["table2"]["approaches"].split(",")[0] == "tripnet"
 
 
 def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on():

@@ -166,10 +166,13 @@ def pretrained(tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     old = os.environ.get("TRIP_EXP_DATA")
     os.environ["TRIP_EXP_DATA"] = str(cache)
+    both = {"rgb": "rgb", "hha": "hha"}
     paths = pretrain.ensure(
-        composed("profile=smoke", "fusion=late_prop", "modality=hha"), ["rgb", "hha"], False
+        composed("profile=smoke", "fusion=late_prop", "modality=hha"), both, False
     )
-    paths |= pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=d"), ["d"], False)
+    paths |= pretrain.ensure(
+        composed("profile=smoke", "fusion=none", "modality=d"), {"d": "d"}, False
+    )
     yield cache, paths
     if old is None:
         os.environ.pop("TRIP_EXP_DATA")
@@ -182,7 +185,9 @@ def test_twin_init_makes_once_then_reuses(pretrained):
     assert set(paths) == {"rgb", "hha", "d"}
     assert all(Path(p).parent == cache / "pretrained" for p in paths.values())
     stamps = {k: Path(p).stat().st_mtime for k, p in paths.items()}
-    again = pretrain.ensure(composed("profile=smoke", "fusion=none", "modality=hha"), ["hha"])
+    again = pretrain.ensure(
+        composed("profile=smoke", "fusion=none", "modality=hha"), {"hha": "hha"}
+    )
     assert again == {"hha": paths["hha"]}
     assert Path(paths["hha"]).stat().st_mtime == stamps["hha"]
     # Another pretraining setting is another net, never the cached one.
@@ -197,21 +202,21 @@ def test_tripnet_init_twin_makes_its_own_alexnet_and_starts_from_it(pretrained):
     cache, fcns = pretrained
     cfg = composed("profile=smoke", "model=tripnet")
     paths = start_weights(cfg)
-    assert list(paths) == ["rgb"] and paths["rgb"] != fcns["rgb"]
-    assert Path(paths["rgb"]).name.startswith("smoke-tripnet-rgb-")
-    record = json.loads(Path(paths["rgb"]).with_suffix(".json").read_text())
+    assert list(paths) == ["tripnet"] and paths["tripnet"] != fcns["rgb"]
+    assert Path(paths["tripnet"]).name.startswith("smoke-tripnet-rgb-")
+    record = json.loads(Path(paths["tripnet"]).with_suffix(".json").read_text())
     assert record["spec"]["model"]["name"] == "tripnet" and record["classes"] == list(
         pretrain.CLASSES
     )
     assert record["best_iteration"] <= int(cfg.profile.pretrain.iterations)
-    state = torch.load(paths["rgb"], weights_only=True)
+    state = torch.load(paths["tripnet"], weights_only=True)
     assert state["fc8.weight"].shape[0] == len(pretrain.CLASSES)
     net = build_model(cfg, paths)
     assert torch.equal(net.conv1.weight, state["conv1.weight"]) and net.fc8.out_features == 2
     # Its own steps: another cache name, and the FCNs' names do not move.
     steps = composed("profile=smoke", "model=tripnet", "profile.pretrain.tripnet.iterations=4")
     assert pretrain.settings(steps)["iterations"] == 4
-    assert pretrain.cache_path(steps, "rgb") != Path(paths["rgb"])
+    assert pretrain.cache_path(steps, "rgb") != Path(paths["tripnet"])
     assert pretrain.cache_path(composed("profile=smoke"), "rgb") == Path(fcns["rgb"])
 
 

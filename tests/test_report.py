@@ -487,7 +487,7 @@ def test_the_protocol_sets_tripnets_start_beside_the_prototypes():
 
     colour = {"model.weights.rgb": "data/pretrained/rgb.pt"}
     fcn = row("none-rgb", **colour, **{"optimiser.name": "adam", "optimiser.lr": "0.0001"})
-    tripnet = row("tripnet", **{"model.weights.rgb": "data/pretrained/tripnet-rgb.pt"})
+    tripnet = row("tripnet", **{"model.weights.tripnet": "data/pretrained/tripnet-rgb.pt"})
     lines = {line["label"]: line for line in protocol([fcn, tripnet])}
     assert lines["TripNet's net"]["paper"] == TRIPNET_START
     assert lines["TripNet's net"]["ours"] == "data/pretrained/tripnet-rgb.pt"
@@ -497,18 +497,17 @@ def test_the_protocol_sets_tripnets_start_beside_the_prototypes():
 
 
 def test_provenance_names_each_starting_net_once_by_file():
-    """TripNet's net and the colour FCN's are both `weights.rgb`: two files, two lines; the
-    same file in several runs, one line."""
+    """Two files, two lines, whatever their keys; the same file in several runs, one line."""
     from types import SimpleNamespace
 
     from trip_exp.report.html import starting_nets
 
-    def run(path, digest):
-        tags = {"weights.rgb": path, "weights_digest.rgb": digest, "seed": "0"}
+    def run(path, digest, key="rgb"):
+        tags = {f"weights.{key}": path, f"weights_digest.{key}": digest, "seed": "0"}
         return SimpleNamespace(data=SimpleNamespace(tags=tags))
 
     runs = [run("data/pretrained/rgb.pt", "aa"), run("data/pretrained/rgb.pt", "aa")]
-    runs.append(run("data/pretrained/tripnet-rgb.pt", "bb"))
+    runs.append(run("data/pretrained/tripnet-rgb.pt", "bb", key="tripnet"))
     assert starting_nets(runs) == [("rgb.pt", "aa"), ("tripnet-rgb.pt", "bb")]
 
 

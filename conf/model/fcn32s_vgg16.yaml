@@ -13,8 +13,9 @@ dropout: 0.5
 depth_from: hha
 # Local NYUDv2 FCN-32s checkpoints (.caffemodel or a state dict with Caffe layer names):
 # colour streams start from `rgb`, HHA streams from `hha`, depth streams from `depth_from`.
-# null = msra noise.
+# null = msra noise. `tripnet` is TripNet's (conf/model/tripnet.yaml): no FCN stream reads it.
 weights:
   rgb: null
   hha: null
   d: null
+  tripnet: null

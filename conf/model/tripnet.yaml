@@ -14,4 +14,4 @@ model:
   overlap: 0.5   # between neighbouring regions
   crop: 227      # regions are resized to crop x crop, as AlexNet's input
   depth_from: hha
-  weights: {rgb: null, hha: null, d: null}
+  weights: {rgb: null, hha: null, d: null, tripnet: null}  # it reads `tripnet`: its AlexNet

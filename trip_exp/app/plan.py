@@ -215,13 +215,12 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     """The twin-pretrained nets a job would make first (model.init=twin, not cached yet)."""
     if cfg.model.init != "twin":
         return None
-    from trip_exp.approaches import of
-    from trip_exp.data.dataset import stream_modalities
-    from trip_exp.pretraining.pretrain import cache_path, file_name, needed, settings
+    from trip_exp.approaches import start_nets
+    from trip_exp.pretraining.pretrain import cache_path, net_name, settings
 
-    sources = set(needed(cfg, stream_modalities(of(cfg).streams, cfg.modality.name)))
+    sources = set(start_nets(cfg).values())
     missing = [m for m in sorted(sources) if not cache_path(cfg, m).is_file()]
-    missing = [file_name(cfg, m).removesuffix(".pt") for m in missing]  # rgb, tripnet-rgb
+    missing = [net_name(cfg, m) for m in missing]  # rgb, tripnet-rgb
     missing = [m for m in missing if f"pretrain-{m}" not in planned]
     if not missing:
         return None

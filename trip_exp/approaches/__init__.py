@@ -154,7 +154,23 @@ def checkpoint_files(cfg) -> dict | None:
         return {}
     if init == "twin":
         return None
-    return dict(cfg.model.weights or {})
+    files = dict(cfg.model.weights or {})
+    return {key: files.get(key) for key in start_nets(cfg)}
+
+
+def start_nets(cfg) -> dict[str, str]:
+    """The nets the approach's streams start from, as `model.weights` key: the modality that
+    net learned. Colour streams from rgb, HHA streams from hha, depth streams from
+    `model.depth_from` (hha or d; early fusion's extra first-layer filters too); TripNet from
+    its own AlexNet (key tripnet, colour)."""
+    from trip_exp.data.dataset import stream_modalities
+
+    approach = of(cfg)
+    modalities = stream_modalities(approach.streams, cfg.modality.name)
+    if approach.name == cfg.model.name:  # a model of its own (`key`): one net, by its name
+        return {approach.name: modalities[0]}
+    depth = cfg.model.get("depth_from", "hha")
+    return {m: m for m in (depth if m == "d" else m for m in modalities)}
 
 
 def build_model(cfg, weights: dict | None = None):

@@ -86,11 +86,15 @@ class TripNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         n, c, h, w = x.shape
+        fmt = layout(x)
         side, stride, hp, wp = self.grid(h, w)
         x = F.pad(x, (0, wp - w, 0, hp - h), mode="replicate")
         cols = F.unfold(x, side, stride=stride)  # N, C*side*side, L
         n_regions = cols.shape[-1]
         regions = cols.transpose(1, 2).reshape(n * n_regions, c, side, side)
+        # In the input's layout (NHWC under train.channels_last): resized there, conv1 reads
+        # them without converting them, which cost ~40 % of a step (the same numbers).
+        regions = regions.contiguous(memory_format=fmt)
         regions = F.interpolate(regions, size=(self.crop, self.crop), mode="bilinear")
         classes = self.fc8.out_features
         scores = self.classify(regions).view(n, n_regions, classes).transpose(1, 2)
@@ -101,11 +105,16 @@ class TripNet(nn.Module):
         return (total / count)[:, :, :h, :w]
 
 
+def layout(x: torch.Tensor) -> torch.memory_format:
+    nhwc = x.is_contiguous(memory_format=torch.channels_last) and not x.is_contiguous()
+    return torch.channels_last if nhwc else torch.contiguous_format
+
+
 def build(cfg, n_classes: int = N_CLASSES):
     m, channels = cfg.model, int(cfg.modality.channels)
     width, dropout = float(m.width), float(m.dropout)
     net = TripNet(channels, width, dropout, m.region, m.overlap, m.crop, n_classes)
-    net.source = cfg.modality.name  # the `model.weights` key it starts from
+    net.source = "tripnet"  # the `model.weights` key it starts from (`start_nets`)
     return net
 
 

@@ -116,9 +116,14 @@ class ModalityConfig:
 
 @dataclass
 class Weights:
+    """Where nets start, by source: each net reads the keys it has streams for (an FCN's
+    colour, HHA and depth streams; TripNet its own AlexNet), so one command line can name
+    every net of a multirun."""
+
     rgb: str | None = None
     hha: str | None = None
     d: str | None = None
+    tripnet: str | None = None
 
 
 @dataclass

@@ -14,6 +14,7 @@ start fresh. Nothing is downloaded.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -22,12 +23,14 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..config.schema import Weights
 from ..errors import UserError
 from .vgg_fcn import CONV_LAYERS, FCN32s
 
 log = logging.getLogger(__name__)
 TRANSPLANTED = (*CONV_LAYERS, "fc6", "fc7")
 EARLY_INIT = ("paper", "code", "caffe_mean")
+SOURCES = tuple(f.name for f in dataclasses.fields(Weights))  # the `model.weights` keys
 _said: set[str] = set()  # what `initialise` logged already in this process
 
 
@@ -208,15 +211,12 @@ def _adapt_first(weight: torch.Tensor, in_channels: int) -> torch.Tensor:
 def initialise(model: nn.Module, weights, early_init: str | None = None) -> list[str]:
     """Copy pre-trained layers into every stream; returns what was done, for the log."""
     files = {k: v for k, v in dict(weights or {}).items() if v}
-    unknown = set(files) - {"rgb", "hha", "d"}
+    unknown = set(files) - set(SOURCES)
     if unknown:
-        raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: rgb, hha, d")
+        known = ", ".join(SOURCES)
+        raise WeightsError(f"model.weights has keys {sorted(unknown)}; known: {known}")
     if not files:
-        msg = "model.weights: no checkpoint configured, random initialisation (msra)"
-        if msg not in _said:  # once per process, not once per fold
-            log.info(msg)
-            _said.add(msg)
-        return [msg]
+        return say(["model.weights: no checkpoint configured, random initialisation (msra)"])
     loaded = {k: load_checkpoint(p, f"model.weights.{k}") for k, p in files.items()}
     done = []
     for prefix, stream in streams(model):
@@ -260,20 +260,26 @@ def initialise(model: nn.Module, weights, early_init: str | None = None) -> list
             )
         stream.load_state_dict(new, strict=False)
         done.append(f"{where}: {len(new) // 2} layers from {files[stream.source]}")
-    for line in done:
-        if line not in _said:  # once per process, not once per fold
+    return say(done)
+
+
+def say(lines: list[str]) -> list[str]:
+    """Log where the net's layers came from, each line once per process (not per fold)."""
+    for line in lines:
+        if line not in _said:
             log.info(line)
             _said.add(line)
-    return done
+    return lines
 
 
 def initialise_whole(model: nn.Module, weights) -> list[str]:
     """A net with no FCN-32s stream (TripNet): every layer it names `transplanted` from the
-    checkpoint of its `source` modality, the class scores fresh; msra when none is set."""
+    checkpoint named by its `source` key (`model.weights.tripnet`), the class scores fresh;
+    msra when none is set."""
     key = f"model.weights.{model.source}"
     path = dict(weights or {}).get(model.source)
     if not path:
-        return [f"net: {key} not set, msra"]
+        return say([f"net: {key} not set, msra"])
     source = load_checkpoint(path, key)
     own = model.state_dict()
     names = [f"{layer}.{part}" for layer in model.transplanted for part in ("weight", "bias")]
@@ -289,7 +295,7 @@ def initialise_whole(model: nn.Module, weights) -> list[str]:
             f"{tuple(own[n].shape)} in the model (pretrained at another model.width?)"
         )
     model.load_state_dict({n: source[n] for n in names}, strict=False)
-    return [f"net: {len(names) // 2} layers from {path}"]
+    return say([f"net: {len(names) // 2} layers from {path}"])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from trip_exp.approaches import build_model, check_config, checkpoint_files, of
+from trip_exp.approaches import build_model, check_config, checkpoint_files, of, start_nets
 from trip_exp.data import data_root, discover, iter_frames, make_folds
 from trip_exp.data.dataset import Sample, make_samples, stream_modalities
 from trip_exp.data.folds import Fold
@@ -75,7 +75,7 @@ def start_weights(cfg: DictConfig) -> dict:
     if files is None:
         from trip_exp.pretraining.pretrain import ensure
 
-        return ensure(cfg, stream_modalities(of(cfg).streams, cfg.modality.name))
+        return ensure(cfg, start_nets(cfg))
     return files
 
 

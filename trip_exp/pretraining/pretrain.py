@@ -92,13 +92,13 @@ def spec_hash(s: dict) -> str:
 def cache_path(cfg: DictConfig, modality: str) -> Path:
     cache = Path(os.environ.get("TRIP_EXP_DATA", "data/cache"))
     cache = cache if cache.is_absolute() else PROJECT_ROOT / cache
-    s, net = spec(cfg, modality), "tripnet-" if is_tripnet(cfg) else ""
-    return cache / "pretrained" / f"{cfg.profile.name}-{net}{modality}-{spec_hash(s)}.pt"
+    name = f"{cfg.profile.name}-{net_name(cfg, modality)}-{spec_hash(spec(cfg, modality))}.pt"
+    return cache / "pretrained" / name
 
 
-def file_name(cfg: DictConfig, modality: str) -> str:
-    """`<modality>.pt` for an FCN-32s, `tripnet-<modality>.pt` for TripNet's AlexNet."""
-    return f"tripnet-{modality}.pt" if is_tripnet(cfg) else f"{modality}.pt"
+def net_name(cfg: DictConfig, modality: str) -> str:
+    """`<modality>` for an FCN-32s, `tripnet-<modality>` for TripNet's AlexNet."""
+    return f"tripnet-{modality}" if is_tripnet(cfg) else modality
 
 
 # --- training ------------------------------------------------------------------------------------
@@ -236,7 +236,7 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
 
     check(cfg, modality)
     s, seed = spec(cfg, modality), int(cfg.profile.pretrain.seed)
-    name = f"pretrain-{file_name(cfg, modality).removesuffix('.pt')}"  # pretrain-tripnet-rgb
+    name = f"pretrain-{net_name(cfg, modality)}"  # pretrain-tripnet-rgb
     print(f"{name} ({cfg.profile.name} profile)", flush=True)
     train_set, val_set = _frames(cfg, modality, progress)
     torch.manual_seed(seed)
@@ -319,28 +319,19 @@ def _save(tracker, run_id: str, model, record: dict, out: Path) -> None:
         os.replace(tmp_pt, out)
 
 
-def needed(cfg: DictConfig, modalities: list[str]) -> list[str]:
-    """Which pretrained nets streams reading these modalities (`dataset.stream_modalities`)
-    start from: rgb for colour, hha for HHA, `model.depth_from` (hha or d) for depth; early
-    fusion's extra first-layer filters come from the second modality's net."""
-    if is_tripnet(cfg):
-        return list(modalities)  # its own AlexNet, pretrained on the same rooms
-    depth = cfg.model.get("depth_from", "hha")
-    return [depth if m == "d" else m for m in modalities]
-
-
-def ensure(cfg: DictConfig, modalities: list[str], progress: bool = True) -> dict[str, str]:
-    """With `model.init=twin`: the paths of the pretrained nets of streams reading these
-    modalities, made on first use (under a lock, so parallel jobs make each one once)."""
+def ensure(cfg: DictConfig, nets: dict[str, str], progress: bool = True) -> dict[str, str]:
+    """With `model.init=twin`: the paths of the pretrained nets `nets` names (`model.weights`
+    key: modality, `approaches.start_nets`), made on first use (under a lock, so parallel
+    jobs make each one once)."""
     from trip_exp.locking import named_lock
 
     paths = {}
-    for modality in needed(cfg, modalities):
+    for key, modality in nets.items():
         path = cache_path(cfg, modality)
         with named_lock(f"pretrain-{path.stem}"):
             if not path.is_file():  # its own experiment, whatever the approach logs to
                 pretrain(cfg, modality, path, progress, f"trip_exp-pretrain-{cfg.profile.name}")
-        paths[modality] = str(path)
+        paths[key] = str(path)
     return paths
 
 
@@ -362,7 +353,7 @@ def _main() -> None:
             if cfg.out:
                 out = Path(cfg.out)
             elif cfg.out_dir:
-                out = Path(cfg.out_dir) / file_name(cfg, modality)
+                out = Path(cfg.out_dir) / f"{net_name(cfg, modality)}.pt"
             else:
                 out = cache_path(cfg, modality)
             if not (cfg.out or cfg.out_dir) and out.is_file():

@@ -174,14 +174,14 @@ def protocol(rows: list[Row]) -> list[dict]:
         out.append({"label": label, "paper": theirs, "ours": mine, "same": theirs == mine})
     tripnet = next((r.run for r in rows if r.key == "tripnet" and r.run is not None), None)
     if tripnet is not None:
-        mine = setting_of(tripnet.data.params, "model.weights.rgb")
+        mine = setting_of(tripnet.data.params, "model.weights.tripnet")
         out.append({"label": "TripNet's net", "paper": TRIPNET_START, "ours": mine, "same": False})
     return out
 
 
 def starting_nets(runs) -> list[tuple[str, str]]:
     """(file name, digest) of every net the runs started from (`pipeline.fold_runs.weight_tags`),
-    by file, not by source key: TripNet's colour net is another file than the colour FCN's."""
+    by file, each once, whichever key (`model.weights.<key>`) named it."""
     nets = set()
     for run in runs:
         for key, digest in run.data.tags.items():

@@ -80,14 +80,15 @@ def code_fingerprint(paths: tuple[str, ...]) -> str:
 def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
     """What a finished run is reused for: the same config hash, data (the content digest of
     every input folder), code (the approach's `result_code.approach_code`, and the
-    pretraining code when its nets are pretrained on demand) and starting weights (their
-    content digest)."""
+    pretraining code when its nets are pretrained on demand) and starting weights (the
+    content digest of each file its streams read)."""
+    from trip_exp.approaches import checkpoint_files
     from trip_exp.result_code import PRETRAIN
 
     init = cfg.model.get("init")
     weights = {}
-    if init == "weights":
-        for source, path in (cfg.model.get("weights") or {}).items():
+    if init == "weights":  # the files its streams read, not every one the command names
+        for source, path in checkpoint_files(cfg).items():
             if path and Path(path).is_file():
                 weights[source] = file_digest(Path(path))
     code = result_files(cfg)
