@@ -23,14 +23,14 @@ from omegaconf import DictConfig
 # pretrained net (rendering its rooms), from the same runs' wall times. The store's own runs
 # on this host replace the rates (`measured_rate`).
 MEASURED = {
-    "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18, the committed 3-seed `dvc repro`
+    "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18/19, the committed 3-seed `dvc repro`
         "none": 0.037,
         "early": 0.039,
         "mid": 0.067,
         "late_prop": 0.071,
-        "tripnet": 0.63,
+        "tripnet": 0.45,  # the 2026-12-19 rerun, regions resized in the input's layout
         "pretrain": 0.035,
-        "pretrain_tripnet": 0.6,  # made on demand in a 1-thread job (its stage, at 2: 0.35)
+        "pretrain_tripnet": 0.41,  # made on demand in a 1-thread job (its stage, at 2: 0.40)
         "job": 10.0,
         "pretrain_net": 5.0,
     },
@@ -39,7 +39,7 @@ MEASURED = {
         "early": 0.023,
         "mid": 0.037,
         "late_prop": 0.040,
-        "tripnet": 0.28,
+        "tripnet": 0.28,  # before the layout change: now less
         "pretrain": 0.025,
         "pretrain_tripnet": 0.28,  # as its fine-tuning
         "job": 4.0,
