@@ -132,6 +132,16 @@ def test_fusion_with_rgb_is_refused(fusion):
         (["-m", "train.iterations=5,abc"], "error: train.iterations: Value 'abc' of type"),
         (["-m", "train.iterations=5,0"], "error: train.iterations must be an integer >= 1, not 0"),
         (["+sweep=grid_mid", "grid=huge"], "error: grid: Invalid value 'huge', expected one of"),
+        # A file under a key the net does not read would start it from noise unsaid.
+        (
+            ["model=tripnet", "model.init=weights", "model.weights.rgb=tripnet-rgb.pt"],
+            "error: tripnet reads model.weights.tripnet, which is not set; it does not read "
+            "model.weights.rgb. Name its file, or start it from noise with model.init=msra",
+        ),
+        (
+            ["-m", "+sweep=table2", "model.init=weights", "model.weights.rgb=nyud.caffemodel"],
+            "error: tripnet reads model.weights.tripnet, which is not set",
+        ),
     ],
 )
 def test_impossible_choices_stop_with_one_line(args, expected, tmp_path):

@@ -71,12 +71,13 @@ with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
                                  "data.root={root}", "data.hha_root={hha}"])
         run(cfg, progress=False)
 """
-# A stage, and the approaches one of its jobs runs (late overlay runs `none` first).
+# A stage (`<stage>:<job>` for one of several kinds of job), and the approaches one of its jobs
+# runs (late overlay runs `none` first).
 PROBES = {
     "table1@late_prop": [["fusion=late_prop", "modality=hha"]],
     "late_overlay": [["fusion=late_overlay", "modality=d"]],
     "table2": [["fusion=none", "modality=hha"]],
-    "tripnet": [["model=tripnet"]],
+    "table2:tripnet": [["model=tripnet"]],
 }
 
 
@@ -100,15 +101,16 @@ def twin(tmp_path_factory):
 
 
 @pytest.mark.parametrize(
-    "stage",
+    "probe",
     # TripNet's probe (10 s) is the slow suite's: the two fused stages cover the shared code.
-    [pytest.param(s, marks=pytest.mark.slow) if s == "tripnet" else s for s in sorted(PROBES)],
+    [pytest.param(p, marks=pytest.mark.slow) if "tripnet" in p else p for p in sorted(PROBES)],
 )
-def test_experiment_stages_depend_on_every_module_they_run(stage, twin):
+def test_experiment_stages_depend_on_every_module_they_run(probe, twin):
     """What an experiment stage's job imports is its deps or plumbing: an approach's job
     imports no other approach's module."""
     root, hha = twin
-    used = modules_used(EXPERIMENT.format(runs=PROBES[stage], root=root, hha=hha))
+    stage = probe.partition(":")[0]
+    used = modules_used(EXPERIMENT.format(runs=PROBES[probe], root=root, hha=hha))
     deps = code_deps(stage)
     missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
     assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"

@@ -371,7 +371,8 @@ def run_pipeline(tmp_path, grid: bool):
     )
     # The smoke profile's nets barely beat the trivial predictor: no verdict from them.
     assert "**withheld** (the nets did not learn:" in claims
-    assert "these nets did not learn" in table and "seed variance is not measured" in table
+    assert "Not clearly above the trivial predictor" in table
+    assert "seed variance is not measured" in table
     metrics = json.loads((repo / "results" / "metrics.json").read_text())
     assert "f1_ci95_low" in metrics["table1"]["late_prop-hha"] and "claims" in metrics
     again = dvc(repo, "repro")

@@ -20,8 +20,8 @@ from omegaconf import DictConfig
 
 from .app.callbacks import STATUS_FILE, SWEEP_JOBS
 from .app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
-from .approaches import check_choices, check_config
-from .config import check_command_line, check_launcher, check_overrides, run_app
+from .approaches import approach_name, check_choices, check_config, start_nets
+from .config import ConfigError, check_command_line, check_launcher, check_overrides, run_app
 from .data import check_data_set
 from .errors import USER_EXIT, UserError
 from .scoring.metrics import METRICS
@@ -94,12 +94,29 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     return None
 
 
+def check_job(cfg: DictConfig) -> None:
+    """The approach rule (`check_config`), and no net started from noise by a mistaken key:
+    `model.init=weights` naming files, none of them one the net reads (TripNet reads
+    `model.weights.tripnet`, not the colour FCN's `rgb`). Noise is `model.init=msra`."""
+    check_config(cfg)
+    if cfg.model.get("init") != "weights":
+        return
+    named = [k for k, v in dict(cfg.model.get("weights") or {}).items() if v]
+    reads = list(start_nets(cfg))
+    if named and reads and not set(named) & set(reads):
+        raise ConfigError(
+            f"{approach_name(cfg)} reads {' / '.join(f'model.weights.{k}' for k in reads)}, which "
+            f"is not set; it does not read {', '.join(f'model.weights.{k}' for k in named)}. "
+            "Name its file, or start it from noise with model.init=msra"
+        )
+
+
 def preflight(cfg: DictConfig) -> None:
     """What can be checked before MLflow or torch: bad values or data create nothing."""
     from .config import check_values
     from .tracking.store import bound_tracking, check_store, tracking_uri
 
-    check_config(cfg)
+    check_job(cfg)
     check_values(cfg)
     check_data_set(cfg.data)
     check_store(tracking_uri(cfg))
@@ -154,13 +171,17 @@ def run_job(cfg: DictConfig, status: dict) -> int:
         return 1
 
 
-def dry_run(job: list[str]) -> bool:
+def dry_run(jobs: list[list[str]]) -> bool:
+    """Whether the jobs are a dry run, once `check_job` passed each (before any runs)."""
     from hydra import compose, initialize_config_dir
 
     from .config import CONF_DIR
 
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return bool(compose("config", overrides=job).dry_run)
+        configs = [compose("config", overrides=job) for job in jobs]
+    for cfg in configs:
+        check_job(cfg)
+    return bool(configs) and bool(configs[0].dry_run)
 
 
 if __name__ == "__main__":
@@ -168,7 +189,7 @@ if __name__ == "__main__":
         check_choices(check_overrides(sys.argv[1:]))
         check_launcher(sys.argv[1:])
         jobs = check_command_line(sys.argv[1:], check=check_config)
-        if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
+        if dry_run(jobs):  # before Hydra: no output folder, no store
             from .app.plan import show
 
             show(jobs)
