@@ -116,7 +116,8 @@ def test_the_dry_run_plan_estimates_from_the_measured_rates(tmp_path):
     from trip_exp.app.plan import MEASURED, job_plan
 
     store = f"tracking.uri=sqlite:///{tmp_path}/none.db"
-    cfg = composed("fusion=mid", "modality=d", "profile=cpu", store, "model.init=msra")
+    twin = "data.root=data/twin"  # the committed twin: nothing to render first
+    cfg = composed("fusion=mid", "modality=d", "profile=cpu", store, "model.init=msra", twin)
     lines, seconds, _ = job_plan(cfg, set())
     training = MEASURED["cpu"]["mid"] * int(cfg.train.iterations) * 4
     assert seconds == pytest.approx(training + MEASURED["cpu"]["job"])
@@ -144,6 +145,7 @@ def test_every_smoke_job_and_net_gets_an_estimate(sweep, tmp_path, monkeypatch):
         assert seconds is not None and seconds >= 1, (name, lines)
     assert not any("no measurement" in line or "~0 s" in line for line in said), said
     assert any("pretrains the" in line for line in said)
+    assert sum("renders the twin first (20 frames)" in line for line in said) == 1, said
     if sweep == "table2":  # TripNet's own AlexNet, apart from the colour FCN's net
         assert any("pretrains the tripnet-rgb net" in line for line in said), said
 

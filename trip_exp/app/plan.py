@@ -20,7 +20,8 @@ from omegaconf import DictConfig
 # fast path): 2-core CPU, two jobs side by side with 1 thread each; smoke: `+sweep=table1` and
 # `+sweep=table2` one job at a time on a fresh cache. `job`: what a job costs beyond its
 # training (starting, test predictions, scoring, logging), `pretrain_net` the same for one
-# pretrained net (rendering its rooms), from the same runs' wall times. The store's own runs
+# pretrained net (rendering its rooms), from the same runs' wall times; `twin_frame` a frame of
+# the twin rendered on first use. The store's own runs
 # on this host replace the rates (`measured_rate`).
 MEASURED = {
     "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18/19, the committed 3-seed `dvc repro`
@@ -32,7 +33,8 @@ MEASURED = {
         "pretrain": 0.035,
         "pretrain_tripnet": 0.41,  # made on demand in a 1-thread job (its stage, at 2: 0.40)
         "job": 10.0,
-        "pretrain_net": 5.0,
+        "pretrain_net": 47.0,  # rendering its 270 rooms (`pretrain._frames`: 46-48 s, 2026-12-19)
+        "twin_frame": 0.24,  # rendering the twin on a fresh cache (118 frames in 28.5 s)
     },
     "smoke": {  # the same machine and day
         "none": 0.025,
@@ -44,6 +46,7 @@ MEASURED = {
         "pretrain_tripnet": 0.28,  # as its fine-tuning
         "job": 4.0,
         "pretrain_net": 2.0,
+        "twin_frame": 0.07,
     },
 }
 
@@ -117,11 +120,30 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
     s = job_seconds(cfg, folds)
     its = int(cfg.train.iterations)
     lines.append(f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}")
+    if t := twin_seconds(cfg, planned):
+        lines.append(t[0])
+        s = add(s, t[1])
     p = pretraining_seconds(cfg, planned)
     if p:
         lines.append(p[0])
         s = None if s is None or p[1] is None else s + p[1]
     return lines, s, "run"
+
+
+def twin_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float] | None:
+    """The synthetic twin a job would render first (not in the cache yet), once per sweep."""
+    from trip_exp.data import existing_root
+
+    if cfg.data.name != "synthetic" or existing_root(cfg.data) is not None:
+        return None
+    d = cfg.data
+    key = f"twin {d.seed} {d.height}x{d.width} {list(d.frames)} {d.cache_dir}"
+    if key in planned:
+        return None
+    planned.add(key)
+    frames = sum(int(n) for n in d.frames)
+    seconds = overhead(cfg, "twin_frame") * frames
+    return f"renders the twin first ({frames} frames): {estimate(seconds)}", seconds
 
 
 def finished(cfg: DictConfig) -> str | None:
