@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 from .app.callbacks import STATUS_FILE, SWEEP_JOBS
 from .app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
-from .approaches import approach_name, check_choices, check_config, start_nets
+from .approaches import approach_name, check_choices, check_config, checkpoint_files
 from .config import ConfigError, check_command_line, check_launcher, check_overrides, run_app
 from .data import check_data_set
 from .errors import USER_EXIT, UserError
@@ -102,8 +102,8 @@ def check_job(cfg: DictConfig) -> None:
     if cfg.model.get("init") != "weights":
         return
     named = [k for k, v in dict(cfg.model.get("weights") or {}).items() if v]
-    reads = list(start_nets(cfg))
-    if named and reads and not set(named) & set(reads):
+    reads = checkpoint_files(cfg)  # the keys its streams read, and their files
+    if named and reads and not any(reads.values()):
         raise ConfigError(
             f"{approach_name(cfg)} reads {' / '.join(f'model.weights.{k}' for k in reads)}, which "
             f"is not set; it does not read {', '.join(f'model.weights.{k}' for k in named)}. "
@@ -171,25 +171,25 @@ def run_job(cfg: DictConfig, status: dict) -> int:
         return 1
 
 
-def dry_run(jobs: list[list[str]]) -> bool:
-    """Whether the jobs are a dry run, once `check_job` passed each (before any runs)."""
+def dry_run(job: list[str]) -> bool:
+    """Whether the first job is a dry run, once `check_job` passed it: `check_command_line`
+    checks every swept value (each with the others' first), not a job without sweeps."""
     from hydra import compose, initialize_config_dir
 
     from .config import CONF_DIR
 
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        configs = [compose("config", overrides=job) for job in jobs]
-    for cfg in configs:
-        check_job(cfg)
-    return bool(configs) and bool(configs[0].dry_run)
+        cfg = compose("config", overrides=job)
+    check_job(cfg)
+    return bool(cfg.dry_run)
 
 
 if __name__ == "__main__":
     try:
         check_choices(check_overrides(sys.argv[1:]))
         check_launcher(sys.argv[1:])
-        jobs = check_command_line(sys.argv[1:], check=check_config)
-        if dry_run(jobs):  # before Hydra: no output folder, no store
+        jobs = check_command_line(sys.argv[1:], check=check_job)
+        if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
             from .app.plan import show
 
             show(jobs)
