@@ -45,6 +45,25 @@ def test_the_resume_key_changes_with_config_data_and_weights_only(tmp_path):
     assert provenance.resume_key(composed(*init), [data]) != moved
 
 
+def test_the_resume_key_and_tags_follow_only_the_files_a_net_reads(tmp_path):
+    """One command line names every net's file (dvc.yaml's table2 stage): TripNet's file
+    changing leaves a colour FCN's resume key and tags as they were; its own file does not."""
+    from trip_exp.approaches import checkpoint_files
+    from trip_exp.pipeline.fold_runs import weight_tags
+
+    files = {k: tmp_path / f"{k}.pt" for k in ("rgb", "tripnet")}
+    for path in files.values():
+        torch.save({"w": torch.zeros(2)}, path)
+    named = ["model.init=weights", *(f"model.weights.{k}={p}" for k, p in files.items())]
+    colour = composed("fusion=none", "modality=rgb", *named)
+    key = provenance.resume_key(colour, [])
+    assert set(weight_tags(checkpoint_files(colour))) == {"weights.rgb", "weights_digest.rgb"}
+    torch.save({"w": torch.ones(2)}, files["tripnet"])
+    assert provenance.resume_key(colour, []) == key
+    torch.save({"w": torch.ones(2)}, files["rgb"])
+    assert provenance.resume_key(colour, []) != key
+
+
 def test_params_leave_out_how_the_job_ran_and_redact_credentials():
     cfg = composed("tracking.uri=http://alice:s3cret@mlflow-host:5000")
     params = provenance.flat_params(cfg)
