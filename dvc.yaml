@@ -56,6 +56,7 @@ stages:
       - conf/optimiser/adam.yaml
     params:
       - profile
+      - launch  # its thread count changes the bits of the nets it trains
       - conf/profile/${profile}.yaml:  # what the pretraining reads, not the fine-tuning settings
           - profile
           - model.width
@@ -146,57 +147,62 @@ stages:
         - seeds
         - grid
         - weights
+        - launch  # its thread count changes the bits of the nets it trains
         - table1.${key}
       outs:
         - results/runs/${key}.json:
             cache: false
-  late_overlay:
-    # Combines the single-modality nets of the `none` stage (colour and each modality).
-    cmd: >-
-      python -m trip_exp +sweep=grid_late_overlay modality=${late_overlay.modality} seed=${seeds}
-      profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
-      model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
-      tracking.experiment=dvc-${profile} receipt=results/runs/late_overlay.json ${launch}
-    deps:
-      - ${data}
-      - ${hha}
-      - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
-      - data/pretrained/hha.pt
-      - data/pretrained/d.pt
-      - requirements.lock  # the same code on other library versions is another program
-      - trip_exp/config
-      - trip_exp/data/__init__.py
-      - trip_exp/data/layout.py
-      - trip_exp/data/folds.py
-      - trip_exp/data/dataset.py
-      - trip_exp/models
-      - trip_exp/training
-      - trip_exp/scoring
-      - trip_exp/pipeline
-      - trip_exp/approaches/__init__.py
-      - trip_exp/approaches/late_overlay.py
-      - trip_exp/approaches/none.py  # the nets it combines
-      - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
-      - conf/modality
-      - conf/model
-      - conf/data
-      - conf/folds
-      - conf/optimiser
-      - conf/profile
-      - conf/fusion/late_overlay.yaml
-      - conf/fusion/none.yaml
-      - sweeps/grid_late_overlay.yaml
-      - sweeps/grid_none.yaml
-      - results/runs/none.json
-    params:
-      - profile
-      - seeds
-      - grid
-      - weights
-      - late_overlay
-    outs:
-      - results/runs/late_overlay.json:
-          cache: false
+  combine:
+    # One stage per approach that combines other approaches' nets instead of training
+    # (params.yaml's `combine`: its modalities and the approach whose runs it reads).
+    foreach: ${combine}
+    do:
+      cmd: >-
+        python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
+        profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
+        model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
+        tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
+      deps:
+        - ${data}
+        - ${hha}
+        - data/pretrained/rgb.pt  # the nets, not their records (run ids, seconds)
+        - data/pretrained/hha.pt
+        - data/pretrained/d.pt
+        - requirements.lock  # the same code on other library versions is another program
+        - trip_exp/config
+        - trip_exp/data/__init__.py
+        - trip_exp/data/layout.py
+        - trip_exp/data/folds.py
+        - trip_exp/data/dataset.py
+        - trip_exp/models
+        - trip_exp/training
+        - trip_exp/scoring
+        - trip_exp/pipeline
+        - trip_exp/approaches/__init__.py
+        - trip_exp/approaches/${key}.py
+        - trip_exp/approaches/${item.sources}.py  # the nets it combines
+        - conf/config.yaml  # what composes a run: not conf/tracking or conf/hydra (plumbing)
+        - conf/modality
+        - conf/model
+        - conf/data
+        - conf/folds
+        - conf/optimiser
+        - conf/profile
+        - conf/fusion/${key}.yaml
+        - conf/fusion/${item.sources}.yaml
+        - sweeps/grid_${key}.yaml
+        - sweeps/grid_${item.sources}.yaml
+        - results/runs/${item.sources}.json
+      params:
+        - profile
+        - seeds
+        - grid
+        - weights
+        - launch  # its thread count changes the bits of the nets it trains
+        - combine.${key}
+      outs:
+        - results/runs/${key}.json:
+            cache: false
   table2:
     # Table II (sweeps/table2.yaml's split): TripNet from its own net, then the colour and HHA
     # FCNs; TripNet's seeds first, so the FCNs' short jobs fill the other core beside them.
@@ -241,6 +247,7 @@ stages:
       - profile
       - seeds
       - weights
+      - launch  # its thread count changes the bits of the nets it trains
       - table2
     outs:
       - results/runs/table2.json:
@@ -259,12 +266,7 @@ stages:
       - sweeps  # which fusion settings are grid points, not rows
       - trip_exp/tracking/provenance.py  # the params it compares
       - trip_exp/tracking/environment.py  # environment.json
-      - results/runs/none.json
-      - results/runs/early.json
-      - results/runs/mid.json
-      - results/runs/late_prop.json
-      - results/runs/late_overlay.json
-      - results/runs/table2.json
+      - results/runs  # every experiment stage's receipt: a new approach's stage joins by itself
     outs:
       - results/table1.md:
           cache: false

@@ -30,8 +30,11 @@ table1:
   early: {modality: "d,hha"}
   mid: {modality: "d,hha"}
   late_prop: {modality: "d,hha"}
-# Late overlay combines the `none` stage's nets: colour and each modality.
-late_overlay: {modality: "d,hha"}
+# Approaches that combine other approaches' nets (one stage each): their modalities and the
+# approach whose runs they read. Late overlay combines the `none` stage's colour and each
+# modality's nets.
+combine:
+  late_overlay: {modality: "d,hha", sources: none}
 # Table II (sweeps/table2.yaml): TripNet, HHA and colour on the ground-floor split, one
 # multirun (TripNet first: its jobs are the long ones).
 table2: {folds: ground_floor, approaches: "tripnet,none_hha,none_rgb"}

@@ -99,7 +99,7 @@ def flops_per_step(profile: str, mode: str = "plain") -> float:
 
 def worker(profile: str, mode: str, threads: int, device: str) -> dict:
     from trip_exp.approaches import build_model
-    from trip_exp.training.loop import train
+    from trip_exp.training.loop import TrainSettings, train
     from trip_exp.training.stacked import train_stacked
 
     torch.set_num_threads(threads)
@@ -108,17 +108,17 @@ def worker(profile: str, mode: str, threads: int, device: str) -> dict:
     nets = k if stacked else 1
     cfg = config(profile, mode, iterations, device)
     frames = samples(8, input_size(cfg))
-    warm = config(profile, mode, 2, device)
+    timed, warm = (TrainSettings.from_config(c) for c in (cfg, config(profile, mode, 2, device)))
     torch.manual_seed(0)
     models = [build_model(cfg) for _ in range(nets)]
     if stacked:
-        train_stacked(models, [frames] * k, [[]] * k, [warm] * k, range(k), progress=False)
+        train_stacked(models, [frames] * k, [[]] * k, warm, range(k), progress=False)
         start = time.perf_counter()
-        train_stacked(models, [frames] * k, [[]] * k, [cfg] * k, range(k), progress=False)
+        train_stacked(models, [frames] * k, [[]] * k, timed, range(k), progress=False)
     else:
         train(models[0], frames, [], warm, 0, progress=False)
         start = time.perf_counter()
-        train(models[0], frames, [], cfg, 0, progress=False)
+        train(models[0], frames, [], timed, 0, progress=False)
     seconds = (time.perf_counter() - start) / (iterations * nets)
     peak_mb = resident_peak_mb()
     if device.startswith("cuda"):

@@ -3,11 +3,13 @@
 # x shared-layer dropout {0.5, 0.75}: 16 jobs.
 #   python -m trip_exp +sweep=grid_mid modality=d|hha
 #   grid=default runs only the approach's default point (what the cpu profile's dvc repro does).
+# Its fusion in the defaults: the sweep's values read the approach's own point from it.
+defaults:
+  - override /fusion: mid
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      fusion: mid
       optimiser.lr_choice: ${oc.select:grids.${grid}.lr_choice,${optimiser.lr_choice}}
       optimiser.final_lr_mult: ${oc.select:grids.${grid}.final_lr_mult,${optimiser.final_lr_mult}}
       optimiser.shared_lr_mult: ${oc.select:grids.${grid}.shared_lr_mult,${optimiser.shared_lr_mult}}

@@ -22,7 +22,7 @@ def test_help_lists_the_groups():
     for line in [
         "data: synthetic, trip_dataset",
         "folds: by_floor, ground_floor",
-        "fusion: early, late_overlay, late_prop, mid, none",
+        f"fusion: {', '.join(options('fusion'))}",
         "modality: d, hha, rgb",
         "model: fcn32s_vgg16, tripnet",
         "profile: cpu, paper, smoke",
@@ -100,7 +100,7 @@ def test_fusion_with_rgb_is_refused(fusion):
         (["modality=rgb"], "error: fusion=late_prop modality=rgb does not exist"),
         (
             ["fusion=erly"],
-            "error: unknown fusion 'erly'; choose from: early, late_overlay, late_prop, mid, none",
+            f"error: unknown fusion 'erly'; choose from: {', '.join(options('fusion'))}",
         ),
         (["-m", "fusion=none,early", "modality=rgb,d"], "error: fusion=early modality=rgb"),
         (["profile=laptop"], "error: unknown profile 'laptop'; choose from: cpu, paper, smoke"),
@@ -246,7 +246,7 @@ def test_late_overlay_finds_the_runs_of_the_single_modality_jobs(modality):
     the one Hydra composes for `fusion=none modality=<m>`, or every overlay retrains them."""
     from hydra import compose, initialize_config_dir
 
-    from trip_exp.pipeline.experiment import source_config
+    from trip_exp.pipeline.approach import source_config
     from trip_exp.tracking.provenance import config_hash
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
@@ -349,9 +349,9 @@ def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_pa
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", ["profile=smoke", f"tracking.uri={uri}"])
-    from trip_exp.app.plan import MEASURED
+    from trip_exp.app.plan import known
 
-    assert pretraining_rate(cfg) == MEASURED["smoke"]["pretrain"]  # no store: the committed one
+    assert pretraining_rate(cfg) == known("smoke", "pretrain", cfg.model.name)  # no store yet
     client = MlflowClient(uri)
     exp = client.create_experiment("trip_exp-pretrain-smoke")
     for seconds, host, status in (
@@ -364,4 +364,4 @@ def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_pa
         client.log_param(run.info.run_id, "pretrain.iterations", 100)
         client.log_metric(run.info.run_id, "train_seconds", seconds)
         client.set_terminated(run.info.run_id, status)
-    assert pretraining_rate(cfg) == pytest.approx(0.05)  # only this host's finished run
+    assert pretraining_rate(cfg) == (pytest.approx(0.05), None)  # only this host's finished run

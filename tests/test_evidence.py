@@ -290,3 +290,20 @@ def test_another_row_leaves_every_other_rows_interval_alone(data):
     for key in seeds:
         for m in METRICS:
             assert np.array_equal(alone.resampled[key][m], more.resampled[key][m]), (key, m)
+
+
+def test_an_exploratory_row_never_enters_a_claims_best_of_set(data):
+    """A variant row (NaN paper values: the paper has it not) with the best F1 of all leaves
+    a "best of" claim as it was, and a claim that names it is refused."""
+    truth, probs = data
+    stats = {"I": {k: [folds_of(truth, probs[s])] for k, s in (("a", 0.6), ("b", 0.3))}}
+    paper = {"I": {k: {m: 50.0 for m in METRICS} for k in ("a", "b")}}
+    best = claim("a", ["b"])
+    (alone,) = evidence.evaluate_claims([best], paper, stats, resamples=200)
+    stats["I"]["b.combine_max"] = [folds_of(truth, probs[0.6])]
+    paper["I"]["b.combine_max"] = {m: float("nan") for m in METRICS}
+    (again,) = evidence.evaluate_claims([best], paper, stats, resamples=200)
+    assert (again.verdict, again.ours, again.low) == (alone.verdict, alone.ours, alone.low)
+    assert alone.verdict == "supported"
+    with pytest.raises(ValueError, match="b.combine_max, which the paper does not report"):
+        evidence.evaluate_claims([claim("a", ["b", "b.combine_max"])], paper, stats)

@@ -310,7 +310,8 @@ def test_a_changed_label_or_training_code_reruns_the_job(tmp_path, cache):
     savemat(label, mat)
     assert outcome() == "trained"
     assert outcome() == "skipped"
-    train = project / "trip_exp" / "train.py"
+    train = project / "trip_exp" / "training" / "loop.py"
+    assert train.is_file(), "the training code moved: name its file here"
     train.write_text(train.read_text() + "\n# one changed line\n")
     assert outcome() == "trained"
     assert len({r.data.tags["resume_key"] for r in runs_of(uri, "approach")}) == 3

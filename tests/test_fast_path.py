@@ -12,20 +12,16 @@ from helpers import composed
 from test_stacked import config as train_config
 from test_stacked import frames
 
-from trip_exp.approaches import build_model, input_channels
+from trip_exp.approaches import build_model, get, input_channels
 from trip_exp.config import options
 from trip_exp.models import FCN32s, place, set_fast_path
 from trip_exp.models.margins import PAD, adjust, axis_plan
 from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
 from trip_exp.pretraining.pretrain import spec
-from trip_exp.training.loop import train
+from trip_exp.training.loop import TrainSettings, train
 
-APPROACHES = [
-    (f, m)
-    for f in options("fusion")
-    for m in options("modality")
-    if (f == "none" or m != "rgb") and f != "late_overlay"  # late overlay: two `none` nets
-]
+# The approaches that train a net of their own (a combining one runs its sources' nets).
+APPROACHES = [(f, m) for f in options("fusion") if get(f).trains for m in get(f).modalities]
 
 
 def random_biases(net):
@@ -158,7 +154,8 @@ def test_fast_path_trains_to_the_plain_losses(fusion, modality, iterations):
         cfg.train.fast_path, cfg.train.channels_last = fast, channels_last
         torch.manual_seed(0)
         net = build_model(cfg)
-        result = train(net, frames(0, 6, channels), frames(1, 2, channels), cfg, 0, progress=False)
+        how = TrainSettings.from_config(cfg)
+        result = train(net, frames(0, 6, channels), frames(1, 2, channels), how, 0, progress=False)
         losses.append([loss for _, loss in result.train_history])
     for other in losses[1:]:
         torch.testing.assert_close(other, losses[0], rtol=1e-3, atol=0)
@@ -237,7 +234,8 @@ def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
         torch.manual_seed(0)
         net = build_model(cfg)
         hook = net.conv3_1.register_forward_hook(partial(record_dtype, seen, amp))
-        result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), cfg, 0, progress=False)
+        how = TrainSettings.from_config(cfg)
+        result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), how, 0, progress=False)
         hook.remove()
         losses.append([loss for _, loss in result.train_history])
     assert {dtype for amp, dtype in seen if amp} == {torch.bfloat16}

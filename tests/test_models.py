@@ -10,7 +10,7 @@ import pytest
 import torch
 from helpers import composed
 
-from trip_exp.approaches import build_model, input_channels
+from trip_exp.approaches import build_model, get, input_channels
 from trip_exp.approaches.__main__ import main as summary_main
 from trip_exp.approaches.early import EarlyFusion
 from trip_exp.approaches.late_overlay import LateOverlay, overlay
@@ -22,9 +22,7 @@ from trip_exp.models import FCN32s, WeightsError
 from trip_exp.models.weights import initialise, load_checkpoint, read_caffemodel
 from trip_exp.models.weights import main as weights_main
 
-APPROACHES = [
-    (f, m) for f in options("fusion") for m in options("modality") if f == "none" or m != "rgb"
-]
+APPROACHES = [(f, m) for f in options("fusion") for m in get(f).modalities]
 WIDTH = 1 / 32
 
 
@@ -35,7 +33,7 @@ def test_every_approach_gives_two_scores_per_pixel(fusion, modality, size):
     torch.manual_seed(0)
     net = build_model(cfg).eval()
     inputs = [torch.randn(2, c, *size) for c in input_channels(cfg)]
-    if fusion == "late_overlay":
+    if getattr(net, "takes_depth_valid", False):  # where depth was recorded
         inputs.append(torch.rand(2, *size) > 0.3)
     with torch.no_grad():
         out = net(*inputs)

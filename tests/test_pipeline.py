@@ -15,6 +15,7 @@ import yaml
 from trip_exp.config import PROJECT_ROOT
 
 DVC = yaml.safe_load((PROJECT_ROOT / "dvc.yaml").read_text())
+PARAMS = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
 # Imported, but cannot change what the stage writes: the plumbing (`result_code`'s docstring).
 PLUMBING = (
     "trip_exp/__init__.py",
@@ -63,7 +64,7 @@ EXPERIMENT = """
 from hydra import compose, initialize_config_dir
 import trip_exp.__main__, trip_exp.app.callbacks
 from trip_exp.config import CONF_DIR
-from trip_exp.pipeline.experiment import run
+from trip_exp.app.experiment import run
 with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
     for over in {runs}:
         # one fold each (ground_floor): the same code runs as for four
@@ -71,14 +72,6 @@ with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
                                  "data.root={root}", "data.hha_root={hha}"])
         run(cfg, progress=False)
 """
-# A stage (`<stage>:<job>` for one of several kinds of job), and the approaches one of its jobs
-# runs (late overlay runs `none` first).
-PROBES = {
-    "table1@late_prop": [["fusion=late_prop", "modality=hha"]],
-    "late_overlay": [["fusion=late_overlay", "modality=d"]],
-    "table2": [["fusion=none", "modality=hha"]],
-    "table2:tripnet": [["model=tripnet"]],
-}
 
 
 @pytest.fixture(scope="module")
@@ -98,23 +91,6 @@ def twin(tmp_path_factory):
         )
         assert proc.returncode == 0, proc.stderr
     return root, hha
-
-
-@pytest.mark.parametrize(
-    "probe",
-    # TripNet's probe (10 s) is the slow suite's: the two fused stages cover the shared code.
-    [pytest.param(p, marks=pytest.mark.slow) if "tripnet" in p else p for p in sorted(PROBES)],
-)
-def test_experiment_stages_depend_on_every_module_they_run(probe, twin):
-    """What an experiment stage's job imports is its deps or plumbing: an approach's job
-    imports no other approach's module."""
-    root, hha = twin
-    stage = probe.partition(":")[0]
-    used = modules_used(EXPERIMENT.format(runs=PROBES[probe], root=root, hha=hha))
-    deps = code_deps(stage)
-    missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
-    assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
-    assert not any(m.startswith(("trip_exp/report/", "trip_exp/pretraining/")) for m in deps)
 
 
 @pytest.mark.parametrize(
@@ -338,7 +314,15 @@ STAGE_APPROACHES = {s: approaches_of(s) for s in experiment_stages()}
 
 def code_deps(stage: str) -> set[str]:
     name, _, key = stage.partition("@")
-    return {d.replace("${key}", key) for d in stage_deps(name) if d.startswith("trip_exp/")}
+    item = PARAMS[name][key] if key else {}
+    deps = set()
+    for d in stage_deps(name):
+        d = d.replace("${key}", key)
+        for k, v in item.items():
+            d = d.replace(f"${{item.{k}}}", str(v))
+        if d.startswith("trip_exp/"):
+            deps.add(d)
+    return deps
 
 
 @pytest.mark.parametrize("stage", sorted(STAGE_APPROACHES))
@@ -388,3 +372,43 @@ def test_an_approach_depends_on_no_other_approach_module_but_its_sources():
         expected = {"__init__.py", f"{name}.py"} | {f"{fusion}.py" for fusion, _ in sources}
         mine = {p for p in approach_code(name, sources_of(approach)) if "approaches" in p}
         assert mine == {f"trip_exp/approaches/{f}" for f in expected}, name
+
+
+def probes() -> list:
+    """(stage, approach) for every approach every experiment stage runs, from dvc.yaml and the
+    registry. The fast suite probes each combining approach and one training approach of two
+    streams (they run the shared code); the slow suite every other one."""
+    from trip_exp.approaches import get
+
+    fast_training = next(
+        a.name for s in sorted(STAGE_APPROACHES) for a in map(get, STAGE_APPROACHES[s])
+        if a.trains and a.streams == 2
+    )  # fmt: skip
+    out = []
+    for stage, names in sorted(STAGE_APPROACHES.items()):
+        for name in names:
+            entry = get(name)
+            slow = entry.trains and name != fast_training or stage.startswith("table2")
+            out.append(pytest.param(stage, name, marks=[pytest.mark.slow] if slow else []))
+    return out
+
+
+def probe_overrides(name: str) -> list[str]:
+    """A job of the approach: a net of its own is a `model` option, a fusion a `fusion` one."""
+    from trip_exp.approaches import get
+
+    entry = get(name)
+    group = "model" if entry.fixed else "fusion"
+    return [f"{group}={name}", f"modality={entry.modalities[-1]}"]
+
+
+@pytest.mark.parametrize(("stage", "approach"), probes())
+def test_experiment_stages_depend_on_every_module_they_run(stage, approach, twin):
+    """What an experiment stage's job imports is its deps or plumbing: an approach's job
+    imports no other approach's module but its sources'."""
+    root, hha = twin
+    used = modules_used(EXPERIMENT.format(runs=[probe_overrides(approach)], root=root, hha=hha))
+    deps = code_deps(stage)
+    missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
+    assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
+    assert not any(m.startswith(("trip_exp/report/", "trip_exp/pretraining/")) for m in deps)

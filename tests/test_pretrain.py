@@ -318,10 +318,10 @@ def test_the_pretraining_optimiser_is_conf_optimiser_adam_whatever_the_job_says(
     every profile (paper fine-tunes with SGD) and whatever a job that makes its nets on demand
     overrides: those overrides must not reach a net the cache shares."""
     from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
     from trip_exp.config import CONF_DIR
-    from trip_exp.pretraining.pretrain import _train_cfg, spec
+    from trip_exp.pretraining.pretrain import spec, train_settings
+    from trip_exp.training.loop import OptimiserSettings
 
     expected = {
         "name": "adam",
@@ -341,9 +341,9 @@ def test_the_pretraining_optimiser_is_conf_optimiser_adam_whatever_the_job_says(
             compose("config", job),
         ]
     for cfg in configs:
-        opt = OmegaConf.to_container(_train_cfg(cfg).optimiser)
-        assert opt == expected | {"lr": cfg.profile.pretrain.lr}
-        assert spec(cfg, "hha")["optimiser"] == opt  # in the cache key
+        recipe = expected | {"lr": cfg.profile.pretrain.lr}
+        assert train_settings(cfg).optimiser == OptimiserSettings.from_config(recipe)
+        assert spec(cfg, "hha")["optimiser"] == recipe  # in the cache key
 
 
 def test_tripnet_pretraining_is_colour_only_and_names_its_own_steps():

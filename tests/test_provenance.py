@@ -34,8 +34,8 @@ def test_the_resume_key_changes_with_config_data_and_weights_only(tmp_path):
     torch.save({"w": torch.zeros(2)}, weights)
     init = ["model.init=weights", f"model.weights.hha={weights}"]
     key = provenance.resume_key(composed(*init), [data])
-    # How a job runs is not what it computes: tracking, threads, resume.
-    same = composed(*init, "train.threads=2", "tracking.experiment=other", "resume=false")
+    # Where a job logs and whether it reruns are not what it computes.
+    same = composed(*init, "tracking.experiment=other", "resume=false")
     assert provenance.resume_key(same, [data]) == key
     assert provenance.resume_key(composed(*init, "seed=1"), [data]) != key
     (data / "f").write_text("2")
@@ -49,7 +49,7 @@ def test_the_resume_key_and_tags_follow_only_the_files_a_net_reads(tmp_path):
     """One command line names every net's file (dvc.yaml's table2 stage): TripNet's file
     changing leaves a colour FCN's resume key and tags as they were; its own file does not."""
     from trip_exp.approaches import checkpoint_files
-    from trip_exp.pipeline.fold_runs import weight_tags
+    from trip_exp.tracking.fold_runs import weight_tags
 
     files = {k: tmp_path / f"{k}.pt" for k in ("rgb", "tripnet")}
     for path in files.values():
@@ -83,3 +83,23 @@ def test_a_runs_tags_name_the_code_data_libraries_and_cpu(tmp_path):
     assert tags["mlflow.source.git.commit"] == "abc" and tags["seed"] == "0"
     assert tags["version.torch"].startswith("2.13") and tags["host.cpu.isa"]
     assert len(tags["code_fingerprint"]) == 16
+
+
+def test_a_run_at_another_thread_count_or_kernel_level_is_another_run(tmp_path, monkeypatch):
+    """A thread count changes a net's bits (the order of its reductions), and so does the
+    kernels' instruction-set level: a finished run is not reused across either, nor across
+    another lock of the libraries. `os.cpu_count()` stands for torch's default count."""
+    data = tmp_path / "data"
+    data.mkdir()
+    one = provenance.resume_key(composed("train.threads=1"), [data])
+    assert provenance.resume_key(composed("train.threads=2"), [data]) != one
+    assert provenance.resume_key(composed("train.threads=1"), [data]) == one
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    assert provenance.resume_key(composed(), [data]) == one  # the default is one per core
+    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")
+    assert provenance.resume_key(composed("train.threads=1"), [data]) != one
+    monkeypatch.delenv("ATEN_CPU_CAPABILITY")
+    lock = tmp_path / "requirements.lock"
+    lock.write_text("torch==0.0\n")
+    monkeypatch.setattr(provenance, "PROJECT_ROOT", tmp_path)
+    assert provenance.resume_key(composed("train.threads=1"), [data]) != one

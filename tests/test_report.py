@@ -478,23 +478,105 @@ def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
     assert setting_of({}, "train.iterations") == "?"
 
 
-def test_the_protocol_sets_tripnets_start_beside_the_prototypes():
+def fake_row(table, fusion, modality, params, tags=None, seeds=1, points=1, model=None):
+    """A selected row as `select` leaves it: `seeds` runs of one grid point, tagged as the
+    pipeline tags them, with `params` logged. `model`: an approach that is a model of its
+    own, whose runs are tagged with the fusion it fixes."""
     from types import SimpleNamespace
 
-    from trip_exp.report.html import TRIPNET_START, protocol
+    from trip_exp.approaches import get
+    from trip_exp.report.tables import Row
 
-    def row(key, **params):
-        return SimpleNamespace(key=key, run=SimpleNamespace(data=SimpleNamespace(params=params)))
+    folds = "by_floor" if table == "I" else "ground_floor"
+    if model is not None:
+        fusion = get(model).fixed["fusion"]
+    base = {"fusion": fusion, "model": model or "fcn32s_vgg16"}
+    base |= {"modality": modality, "folds": folds}
+    runs = [
+        SimpleNamespace(
+            data=SimpleNamespace(params=params, tags=base | {"seed": str(s)} | (tags or {})),
+            info=SimpleNamespace(run_id=f"{fusion}{modality}{s}"),
+        )
+        for s in range(seeds)
+    ]
+    row = Row(table, model or fusion, modality, {})
+    row.seeds, row.run, row.points = runs, runs[0], points
+    return row
 
-    colour = {"model.weights.rgb": "data/pretrained/rgb.pt"}
-    fcn = row("none-rgb", **colour, **{"optimiser.name": "adam", "optimiser.lr": "0.0001"})
-    tripnet = row("tripnet", **{"model.weights.tripnet": "data/pretrained/tripnet-rgb.pt"})
-    lines = {line["label"]: line for line in protocol([fcn, tripnet])}
-    assert lines["TripNet's net"]["paper"] == TRIPNET_START
-    assert lines["TripNet's net"]["ours"] == "data/pretrained/tripnet-rgb.pt"
-    assert lines["Colour stream's net"]["ours"] == "data/pretrained/rgb.pt"  # the FCN's
-    assert lines["Optimiser, base rate"]["ours"] == "adam, lr 0.0001"
-    assert "TripNet's net" not in {line["label"] for line in protocol([fcn])}
+
+def test_the_protocol_gives_each_approach_its_own_rate_and_nets():
+    """Mid fusion and late proportional ran at 1e-3, the rest at 1e-4: each approach's own
+    rate is shown, beside the paper's, not the first row's for all; a setting the same for
+    every approach stays one line; TripNet's start is its row's starting nets."""
+    from trip_exp.report.html import GROUPS, paper_config, protocol
+
+    def params(lr):
+        return {"optimiser.name": "adam", "optimiser.lr": lr, "train.iterations": "6"}
+
+    rows = [
+        fake_row("I", "none", "rgb", params("0.0001"), {"weights.rgb": "data/p/rgb.pt"}),
+        fake_row("I", "mid", "hha", params("0.001"), {"weights.hha": "data/p/hha.pt"}),
+        fake_row("I", "late_prop", "d", params("0.001"), {"weights.d": "data/p/d.pt"}),
+        fake_row("II", "", "rgb", params("0.0001"), {"weights.tripnet": "x/t.pt"}, model="tripnet"),
+    ]
+    lines = protocol(rows)
+
+    def line_of(setting, title):
+        (line,) = [
+            x for x in lines if x["label"].startswith(f"{setting}: ") and title in x["label"]
+        ]
+        return line
+
+    for row, lr in zip(rows, ("0.0001", "0.001", "0.001", "0.0001"), strict=True):
+        line = line_of("Optimiser, base rate", row.title)
+        assert line["ours"] == f"adam, lr {lr}"  # its own, not the first row's
+        _, paper = paper_config(*(row.run.data.tags[g] for g in GROUPS))
+        assert line["paper"] == f"{paper['optimiser.name']}, lr {paper['optimiser.lr']}"
+    same = [line for line in lines if line["label"] == "Iterations per fold"]
+    assert [(x["paper"], x["ours"]) for x in same] == [("5000", "6")]  # one line for all
+    assert line_of("Starting nets", "TripNet RGB")["ours"] == "tripnet: t.pt"
+    assert line_of("Starting nets", "None RGB") == {
+        "label": "Starting nets: None RGB",
+        "paper": "rgb: nyud-fcn32s-color.caffemodel",
+        "ours": "rgb: rgb.pt",
+        "same": False,
+    }
+    assert line_of("Starting nets", "Mid RGB-HHA")["paper"] == (
+        "rgb: nyud-fcn32s-color.caffemodel, hha: nyud-fcn32s-hha.caffemodel"
+    )
+    assert not any("TripNet's net" in x["label"] for x in lines)
+
+
+def test_the_protocol_says_when_no_grid_ran():
+    """A smoke report whose runs name grid=paper but ran one point each does not claim the
+    paper's grid; a row whose runs span the grid says how many points."""
+    from trip_exp.report.html import grid_named, protocol
+
+    one = {"optimiser.lr": "0.001", "grid": "paper"}
+    rows = [fake_row("I", "mid", "hha", one), fake_row("I", "none", "hha", one, points=3)]
+    grid = {x["label"]: x for x in protocol(rows) if x["label"].startswith("Grid")}
+    assert grid["Grid: Mid RGB-HHA"]["paper"] == "16 points"
+    assert grid["Grid: Mid RGB-HHA"]["ours"] == "not run: one point"
+    assert grid["Grid: None HHA"] == {
+        "label": "Grid: None HHA",
+        "paper": "4 points",
+        "ours": "3 points",  # part of the paper's grid ran
+        "same": False,
+    }
+    assert grid_named(rows[:1], "paper") == "paper, not run: one point per approach"
+    assert grid_named(rows, "paper") == "paper"
+
+
+def test_a_combining_approach_has_no_training_settings_in_the_protocol():
+    from trip_exp.report.html import COMBINES, protocol
+
+    rows = [fake_row("I", "late_overlay", "hha", {"optimiser.lr": "0.001"})]
+    rows.append(fake_row("I", "none", "hha", {"optimiser.lr": "0.001"}))
+    lines = {x["label"]: x for x in protocol(rows)}
+    assert lines["Starting nets: Late Overl. RGB-HHA"]["ours"] == COMBINES
+    assert lines["Starting nets: Late Overl. RGB-HHA"]["same"]
+    assert lines["Optimiser, base rate"]["ours"] == "?, lr 0.001"  # None HHA's alone
+    assert lines["Grid"]["paper"] == "4 points"  # the same for both: one line
 
 
 def test_provenance_names_each_starting_net_once_by_file():
@@ -518,3 +600,137 @@ def test_the_training_figure_smooths_long_runs_and_still_draws_short_ones():
     assert len(running_mean(list(range(600)), 25)) == 576  # a cpu fold: 25-iteration mean
     short = running_mean([0.5, 0.4, 0.45, 0.3, 0.35, 0.2], 25)  # a smoke fold: 6 iterations
     assert len(short) == 6 and short[0] == 0.5
+
+
+# --- rows by identity, never by time -------------------------------------------------------------
+
+
+def fake_run(fusion, modality, val_loss, params=None, seed=0, start=0, run_id="r", **extra):
+    """An approach run as `select` reads it, without a store; `extra`: more tags."""
+    from types import SimpleNamespace
+
+    tags = {"fusion": fusion, "modality": modality, "model": "fcn32s_vgg16", "seed": str(seed)}
+    tags |= {"folds": "by_floor", UNIT_TAG: "percent"} | extra
+    metrics = {"val_loss": val_loss, "f1": 40.0}
+    return SimpleNamespace(
+        data=SimpleNamespace(tags=tags, params=dict(params or {}), metrics=metrics),
+        info=SimpleNamespace(run_id=run_id, start_time=start, run_name=f"{fusion}-{modality}"),
+    )
+
+
+def selected(row_of, runs):
+    """The run ids `select` gives a fresh row, for the runs in this order and reversed."""
+    from trip_exp.report.tables import select
+
+    out = []
+    for order in (runs, runs[::-1]):
+        row = row_of()
+        select([row], order)
+        out.append([r.info.run_id for r in row.seeds])
+    assert out[0] == out[1], "the store's order chose the row"
+    return out[0]
+
+
+def test_a_newer_run_of_a_combining_approachs_grid_does_not_take_the_row(monkeypatch):
+    """Late overlay's validation loss is its sources', so a grid over one of its `fusion.*`
+    keys ties exactly: the registered setting keeps the row, however new the other run is."""
+    from trip_exp.report import tables
+
+    def swept(fusion):  # a grid that sweeps fusion.combine: its values are one row's points
+        return {"fusion.combine": "probabilities"}, frozenset({"fusion.combine"})
+
+    monkeypatch.setattr(tables, "fusion_defaults", swept)
+    runs = [
+        fake_run("late_overlay", "hha", 0.2, {"fusion.combine": "probabilities"}, run_id="reg"),
+        fake_run("late_overlay", "hha", 0.2, {"fusion.combine": "scores"}, start=9, run_id="new"),
+        fake_run("late_overlay", "hha", 0.2, {"fusion.combine": "max"}, start=8, run_id="max"),
+    ]
+    paper = {m: 1.0 for m in METRICS}
+    assert selected(lambda: tables.Row("I", "late_overlay", "hha", dict(paper)), runs) == ["reg"]
+
+
+def test_equal_losses_pick_a_point_by_its_settings_and_a_seed_by_a_stable_key():
+    """Never by time: of two points with the same mean loss, the one whose sorted settings
+    come first; of two finished runs of one seed, the lower resume key, then run id."""
+    from trip_exp.report.tables import Row
+
+    paper = {m: 1.0 for m in METRICS}
+    runs = [
+        fake_run("none", "hha", 0.2, {"optimiser.lr": "2"}, start=9, run_id="lr2"),
+        fake_run("none", "hha", 0.2, {"optimiser.lr": "1"}, start=1, run_id="lr1"),
+    ]
+    assert selected(lambda: Row("I", "none", "hha", dict(paper)), runs) == ["lr1"]
+    twice = [
+        fake_run("none", "hha", 0.2, start=5, run_id="b", resume_key="k1"),
+        fake_run("none", "hha", 0.2, start=9, run_id="a", resume_key="k2"),  # newer, lower id
+        fake_run("none", "hha", 0.2, seed=1, start=3, run_id="d", resume_key="k1"),
+        fake_run("none", "hha", 0.2, seed=1, start=2, run_id="c", resume_key="k1"),
+    ]
+    assert selected(lambda: Row("I", "none", "hha", dict(paper)), twice) == ["b", "c"]
+
+
+def test_an_exploratory_row_never_takes_the_bold_from_the_papers_rows():
+    """Bold is the best of ours among the paper's rows only: a variant with a higher F1 is
+    shown, not bold, and leaves the paper's best bold."""
+    from trip_exp.report.tables import Row, latex, markdown
+
+    paper = {m: 50.0 for m in METRICS}
+    nan = {m: float("nan") for m in METRICS}
+
+    def row(variant, f1, paper):
+        r = Row("I", "late_overlay", "hha", dict(paper), variant=variant)
+        r.run = fake_run("late_overlay", "hha", 0.2)
+        r.run.data.metrics |= dict.fromkeys(METRICS, 30.0) | {"f1": f1}
+        return r
+
+    rows = [row((), 40.0, paper), row((("fusion.combine", "max"),), 45.0, nan)]
+    assert rows[0].reported and not rows[1].reported
+    md = markdown(rows, "t", "h").splitlines()
+    (ours,) = [x for x in md if "| RGB-HHA |" in x]
+    (extra,) = [x for x in md if "(combine=max)" in x]
+    assert "**40.0** / 50.0" in ours and "45.0 / –" in extra and "**45.0**" not in extra
+    tex = latex(rows, "c", "l")
+    assert "\\textbf{40.0}" in tex and "\\textbf{45.0}" not in tex
+
+
+def test_a_variant_curve_differs_from_its_papers_row_without_colour(tmp_path):
+    """fig_pr_fusion: a variant has its approach's colour, a dash pattern of its own (two
+    variants, two patterns) and a label naming its settings, so greyscale tells them apart."""
+    from trip_exp.report.figures import figures, line_styles
+    from trip_exp.report.tables import Row
+
+    paper = {m: 50.0 for m in METRICS}
+    nan = {m: float("nan") for m in METRICS}
+    rows = [
+        Row("I", "late_overlay", "hha", dict(paper)),
+        Row("I", "late_overlay", "hha", dict(nan), variant=(("fusion.combine", "max"),)),
+        Row("I", "late_overlay", "hha", dict(nan), variant=(("fusion.combine", "scores"),)),
+        Row("I", "mid", "hha", dict(paper)),
+    ]
+    styles = line_styles(rows, lambda r: r.fusion, lambda r: r.modality == "hha")
+    own, first, second, mid = (styles[" ".join(r.label)] for r in rows)
+    assert "Late Overl. RGB-HHA (combine=max)" in styles
+    assert own[0] == first[0] == second[0] != mid[0]  # the approach's colour
+    assert len({str(own[1]), str(first[1]), str(second[1])}) == 3 and own[1] == mid[1] == "--"
+    curves = {r.key: fake_curves(0.3 + i / 10) for i, r in enumerate(rows)}
+    made = figures(curves, rows, tmp_path)
+    assert (tmp_path / "fig_pr_fusion.png").stat().st_size > 1000 and len(made) == 4
+
+
+def test_the_html_protocol_shows_each_approachs_rate_from_a_store(tmp_path):
+    """Two rates in one store (mid fusion at 1e-3, no fusion at 1e-4): the page gives each
+    approach its own, not the first row's for all."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "rates")
+    adam = {"optimiser.name": "adam"}
+    add_run(tracker, "none", "hha", 0.40, val_loss=0.2, lr=0.0001, params=adam)
+    add_run(tracker, "mid", "hha", 0.45, val_loss=0.2, lr=0.001, params=adam)
+    out = tmp_path / "r"
+    assert report_main(["--tracking-uri", uri, "--experiment", "rates", "--out", str(out)]) == 0
+    html = (out / "report.html").read_text()
+    assert "<td>Optimiser, base rate: None HHA</td>" in html
+    assert "<td>Optimiser, base rate: Mid RGB-HHA</td>" in html
+    mine = re.findall(
+        r"<td>Optimiser, base rate: ([^<]+)</td><td>[^<]*</td><td><b>([^<]+)</b>", html
+    )
+    assert dict(mine) == {"None HHA": "adam, lr 0.0001", "Mid RGB-HHA": "adam, lr 0.001"}

@@ -191,8 +191,9 @@ def test_a_joblib_sweep_logs_through_the_server(server, tmp_path, cache):
         assert "3/14 rows have a finished run" in report.stdout
         table = (tmp_path / "results" / "table1.md").read_text()
         f1 = {r.info.run_name: r.data.metrics["f1"] for r in approaches}  # bob's: the same
+        assert all(r.data.tags.get("metric_unit") == "percent" for r in approaches)
         for name, value in f1.items():
-            assert f"{100 * value:.1f}" in table, (name, table)
+            assert f"{value:.1f}" in table, (name, table)
     finally:
         for key in login:
             os.environ.pop(key, None)

@@ -1,5 +1,5 @@
 """K nets trained in one computation (`training.stacked`) are K nets trained one by one: same
-losses with dropout off, each net its own frames, order, rate and best snapshot."""
+losses with dropout off, each net its own frames, order, optimiser and best snapshot."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from trip_exp.approaches import build_model
 from trip_exp.data.dataset import Sample
 from trip_exp.tracking.runs import TRAIN_LOSS
-from trip_exp.training.loop import train
+from trip_exp.training.loop import TrainSettings, train
 from trip_exp.training.stacked import train_stacked
 
 
@@ -57,6 +57,7 @@ def config(fusion: str, modality: str, channels: int, lr: float, optimiser: str,
                 "val_every": 5,
                 "device": "cpu",
                 "amp": False,
+                "channels_last": False,
                 "fast_path": True,
             },
         }
@@ -74,8 +75,9 @@ def config(fusion: str, modality: str, channels: int, lr: float, optimiser: str,
 def test_k_nets_together_give_the_losses_of_k_nets_one_by_one(fusion, modality, optimiser):
     channels = {"rgb": 3, "d": 1, "hha": 3}[modality]
     streams = [channels] if fusion == "none" else [3, channels]
-    lrs = [1e-3, 3e-4, 1e-4] if optimiser == "adam" else [1e-6, 3e-7, 1e-7]
-    cfgs = [config(fusion, modality, channels, lr, optimiser) for lr in lrs]
+    lr = 1e-3 if optimiser == "adam" else 1e-6
+    cfg = config(fusion, modality, channels, lr, optimiser)
+    how = TrainSettings.from_config(cfg)
     # Different frames (and counts) per net, as the folds of an approach have.
     train_sets = [frames(10 + k, 5 + k, streams) for k in range(3)]
     val_sets = [frames(20 + k, 2, streams) for k in range(3)]
@@ -85,15 +87,14 @@ def test_k_nets_together_give_the_losses_of_k_nets_one_by_one(fusion, modality, 
         out = []
         for k in range(3):
             torch.manual_seed(100 + k)
-            out.append(build_model(cfgs[k]))
+            out.append(build_model(cfg))
         return out
 
-    alone, cfg_of = [], {}
-    for net, cfg, tr, va, seed in zip(nets(), cfgs, train_sets, val_sets, seeds, strict=True):
-        alone.append((train(net, tr, va, cfg, seed, progress=False), net))
-        cfg_of[id(net)] = cfg
+    alone = []
+    for net, tr, va, seed in zip(nets(), train_sets, val_sets, seeds, strict=True):
+        alone.append((train(net, tr, va, how, seed, progress=False), net))
     together_nets = nets()
-    together = train_stacked(together_nets, train_sets, val_sets, cfgs, seeds, progress=False)
+    together = train_stacked(together_nets, train_sets, val_sets, how, seeds, progress=False)
 
     for (one, net), both, net_together in zip(alone, together, together_nets, strict=True):
         a = torch.tensor([loss for _, loss in one.train_history])
@@ -106,14 +107,13 @@ def test_k_nets_together_give_the_losses_of_k_nets_one_by_one(fusion, modality, 
         assert one.best_iteration == both.best_iteration
         # Each layer's weights to 1 % of their norm (Adam's step is about lr x sign(g), so on
         # gradients near zero float noise moves a weight by up to a few rates: that too).
-        lr = float(cfg_of[id(net)].optimiser.lr)
         atol = 4 * lr * 20 if optimiser == "adam" else 0.0
         together_state = net_together.state_dict()
         for name, p in net.state_dict().items():
             q = together_state[name]
             far = (p - q).abs() > atol
             assert (p - q)[far].norm() <= 1e-2 * p.norm() + 1e-12, name
-    # The nets really differ (their rates and frames): the check above is not trivial.
+    # The nets really differ (their starts, frames and orders): the check above is not trivial.
     first = [loss for _, loss in together[0].train_history]
     assert first != [loss for _, loss in together[1].train_history]
 
@@ -121,10 +121,10 @@ def test_k_nets_together_give_the_losses_of_k_nets_one_by_one(fusion, modality, 
 def test_nets_of_different_architectures_are_refused():
     a = build_model(config("none", "rgb", 3, 1e-3, "adam"))
     b = build_model(config("none", "d", 1, 1e-3, "adam"))
-    cfg = config("none", "rgb", 3, 1e-3, "adam")
+    how = TrainSettings.from_config(config("none", "rgb", 3, 1e-3, "adam"))
     tr = frames(0, 2, [3])
     with pytest.raises(ValueError, match="one architecture"):
-        train_stacked([a, b], [tr, tr], [[], []], [cfg, cfg], [0, 1], progress=False)
+        train_stacked([a, b], [tr, tr], [[], []], how, [0, 1], progress=False)
 
 
 def test_an_approach_trains_its_folds_stacked_each_in_its_own_run(tmp_path, cache, monkeypatch):
@@ -133,8 +133,8 @@ def test_an_approach_trains_its_folds_stacked_each_in_its_own_run(tmp_path, cach
     from hydra import compose, initialize_config_dir
     from mlflow import MlflowClient
 
+    from trip_exp.app import experiment
     from trip_exp.config import CONF_DIR
-    from trip_exp.pipeline import experiment
 
     monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
     uri = f"sqlite:///{tmp_path}/mlflow.db"

@@ -266,11 +266,11 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
     of its four finished folds."""
     from hydra import compose, initialize_config_dir
 
+    from trip_exp.app import experiment
     from trip_exp.app.stopping import Killed
     from trip_exp.config import CONF_DIR
-    from trip_exp.pipeline import experiment
-    from trip_exp.pipeline.fold_runs import point_metrics
     from trip_exp.scoring.metrics import average, in_percent, operating_points, scores_of
+    from trip_exp.tracking.fold_runs import point_metrics
 
     monkeypatch.setenv("TRIP_EXP_DATA", cache["TRIP_EXP_DATA"])
     uri = f"sqlite:///{tmp_path}/mlflow.db"

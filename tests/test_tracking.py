@@ -103,7 +103,7 @@ def test_the_dry_run_plan_of_a_combining_approach_names_its_sources(tmp_path):
     assert verdict == "run" and seconds > 0
     assert "trains nothing, combines the nets of fusion=none modality=rgb" in lines[0]
     assert any("first runs fusion=none modality=hha" in line for line in lines)
-    from trip_exp.pipeline.experiment import source_config
+    from trip_exp.pipeline.approach import source_config
     from trip_exp.tracking.provenance import config_hash
 
     # Another job of the sweep runs them already: counted there, not here.

@@ -15,7 +15,15 @@ from trip_exp.approaches.mid import MidFusion
 from trip_exp.config import CONF_DIR
 from trip_exp.data.dataset import Sample
 from trip_exp.models import FCN32s
-from trip_exp.training.loop import TrainingError, make_optimiser, param_groups, train, validate
+from trip_exp.training.loop import (
+    OptimiserSettings,
+    TrainingError,
+    TrainSettings,
+    make_optimiser,
+    param_groups,
+    train,
+    validate,
+)
 
 WIDTH = 1 / 32
 
@@ -23,6 +31,10 @@ WIDTH = 1 / 32
 def config(*overrides):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose("config", ["profile=smoke", *overrides])
+
+
+def settings(*overrides) -> TrainSettings:
+    return TrainSettings.from_config(config(*overrides))
 
 
 def sample(seed: int, size=(24, 32), channels=(3,)) -> Sample:
@@ -42,9 +54,10 @@ def sample(seed: int, size=(24, 32), channels=(3,)) -> Sample:
 
 
 def test_caffe_groups_multipliers_bias_rate_and_decay():
-    cfg = config("optimiser=sgd_caffe", "optimiser.final_lr_mult=10", "optimiser.first_lr_mult=4")
+    over = ["optimiser=sgd_caffe", "optimiser.final_lr_mult=10", "optimiser.first_lr_mult=4"]
+    opt = settings(*over).optimiser
     early = EarlyFusion(3, WIDTH)
-    groups = {g["name"]: g for g in param_groups(early, cfg.optimiser, 1e-10, 5e-4)}
+    groups = {g["name"]: g for g in param_groups(early, opt, 1e-10, 5e-4)}
     assert groups["final.weight"]["lr"] == pytest.approx(1e-9)
     assert groups["final.bias"]["lr"] == pytest.approx(2e-9)
     assert groups["first.weight"]["lr"] == pytest.approx(4e-10)
@@ -55,16 +68,15 @@ def test_caffe_groups_multipliers_bias_rate_and_decay():
     names = [n for g in groups.values() for n in g["names"]]
     assert "upscore.weight" not in names  # frozen
     mid = MidFusion("hha", 3, WIDTH)
-    mid_groups = {g["name"]: g for g in param_groups(mid, cfg.optimiser, 1e-10, 5e-4)}
+    mid_groups = {g["name"]: g for g in param_groups(mid, opt, 1e-10, 5e-4)}
     assert set(mid_groups["shared.weight"]["names"]) == {"fc6.weight", "fc7.weight"}
     assert mid_groups["final.weight"]["names"] == ["score_fr.weight"]
     assert "rgb.fc6.weight" not in mid_groups["shared.weight"]["names"]
 
 
 def test_sgd_step_is_caffes_update():
-    cfg = config("optimiser=sgd_caffe", "optimiser.lr=0.01")
     net = FCN32s(3, WIDTH)
-    opt = make_optimiser(net, cfg.optimiser, pixels=1)
+    opt = make_optimiser(net, settings("optimiser=sgd_caffe", "optimiser.lr=0.01").optimiser, 1)
     w0 = net.conv2_1.weight.detach().clone()
     v = torch.zeros_like(w0)
     for _ in range(2):
@@ -79,8 +91,8 @@ def test_sgd_step_is_caffes_update():
 
 def test_mean_loss_with_scaled_rate_takes_the_summed_steps():
     train_set, val = [sample(1), sample(2)], [sample(3)]
-    summed = config("optimiser=sgd_caffe", "optimiser.lr=1e-6", "train.iterations=4")
-    mean = config(
+    summed = settings("optimiser=sgd_caffe", "optimiser.lr=1e-6", "train.iterations=4")
+    mean = settings(
         "optimiser=sgd_caffe", "optimiser.lr=1e-6", "optimiser.loss=mean", "train.iterations=4"
     )
     torch.manual_seed(0)
@@ -93,11 +105,11 @@ def test_mean_loss_with_scaled_rate_takes_the_summed_steps():
 
 
 def test_best_validation_snapshot_is_kept():
-    cfg = config("train.iterations=12", "train.val_every=2")
+    how = settings("train.iterations=12", "train.val_every=2")
     torch.manual_seed(0)
     net = FCN32s(3, WIDTH)
     val = [sample(7), sample(8)]
-    result = train(net, [sample(1), sample(2), sample(3)], val, cfg, seed=0, progress=False)
+    result = train(net, [sample(1), sample(2), sample(3)], val, how, seed=0, progress=False)
     its, losses = zip(*result.val_history, strict=True)
     assert its == (2, 4, 6, 8, 10, 12)
     assert result.best_iteration == its[int(np.argmin(losses))]
@@ -109,9 +121,19 @@ def test_best_validation_snapshot_is_kept():
 def test_nan_loss_stops_with_the_iteration():
     bad = sample(1)
     bad.inputs[0][0, 0, 0] = float("nan")
-    cfg = config("train.iterations=3")
     with pytest.raises(TrainingError, match="training loss is nan at iteration 1"):
-        train(FCN32s(3, WIDTH), [bad], [], cfg, seed=0, progress=False)
+        train(FCN32s(3, WIDTH), [bad], [], settings("train.iterations=3"), seed=0, progress=False)
+
+
+def test_settings_are_read_from_the_config_once_and_frozen():
+    how = settings("optimiser=sgd_caffe", "optimiser.lr=1e-6", "train.iterations=5")
+    assert (how.iterations, how.optimiser.name, how.optimiser.lr) == (5, "sgd_caffe", 1e-6)
+    assert how.optimiser.momentum == 0.99 and how.optimiser.betas is None
+    assert settings().optimiser.betas == (0.9, 0.999)  # the smoke profile's Adam
+    with pytest.raises(AttributeError):
+        how.iterations = 6  # frozen: what trained a net is what it says
+    with pytest.raises(ValueError, match="optimiser sgd_caffe needs optimiser.momentum"):
+        OptimiserSettings("sgd_caffe", 1e-6, 5e-4, "sum")
 
 
 def test_smoke_fold_is_deterministic(tmp_path, monkeypatch):

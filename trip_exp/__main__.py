@@ -62,7 +62,7 @@ def main(cfg: DictConfig) -> None:
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
     """One job: the checks that need no store, then skip, dry-run or run it; its outcome in
     `out` (the sweep's end reads them), a single job's failure as its exit code."""
-    from .tracking.runs import already_finished
+    from .tracking.runs import already_finished, finished_line
     from .tracking.store import tracking_failure, tracking_uri
 
     multirun = hc.mode == RunMode.MULTIRUN
@@ -84,7 +84,7 @@ def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:
         return failed(out, status, str(failure), USER_EXIT, multirun)
     if done is not None:  # before torch and the data are loaded: a repeated sweep is quick
         run_id, run_name = done
-        print(f"{run_name}: already finished as run {run_id} (resume=false reruns it)")
+        print(finished_line(run_name, run_id))
         out.write_text(json.dumps(status | {"status": "SKIPPED", "run_id": run_id}))
         return None
     code = run_job(cfg, status)
@@ -142,7 +142,7 @@ def print_dry_run(cfg: DictConfig) -> None:
 
 def run_job(cfg: DictConfig, status: dict) -> int:
     """Run the approach; its outcome into `status`; the exit code a single job would have."""
-    from .pipeline.experiment import run
+    from .app.experiment import run
     from .tracking.store import tracking_failure, tracking_uri
 
     try:

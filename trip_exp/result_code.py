@@ -1,9 +1,13 @@
 """Which code can change a number in `results/`: the one definition behind the code deps of
 dvc.yaml's pretrain and experiment stages, the resume key's code fingerprint and the
 pretrained-net cache key (tests/test_pipeline.py checks dvc.yaml and what the stages import
-against it). The rest of the package is plumbing that decides where and how runs are logged,
-shown and launched, not what they compute: `tracking/`, `app/`, `report/` (its own stage),
-`tools/`, and the leaf helpers `errors.py`, `progress.py`, `locking.py`."""
+against it). `pipeline/` computes and returns values (it logs nothing, names no artifact,
+writes no note).
+The rest of the package is plumbing that decides where and how runs are logged, shown and
+launched, not what they compute: `tracking/` (what runs log, their artifacts' names and
+notes), `app/` (the tracked approach run's steps, plans, ETAs, launching), `report/` (its
+own stage), `tools/`, and the leaf helpers `errors.py`, `progress.py`, `locking.py`;
+tests/test_result_line.py checks that a plumbing edit reruns nothing."""
 
 from __future__ import annotations
 
@@ -31,12 +35,20 @@ PRETRAIN = (
     "trip_exp/training",
     "trip_exp/pretraining",
 )
-# TripNet's AlexNet, pretrained on the same rooms (its own stage): its module is its net.
-PRETRAIN_TRIPNET = (*PRETRAIN, "trip_exp/approaches/__init__.py", "trip_exp/approaches/tripnet.py")
 
 
 def approach_module(name: str) -> str:
     return f"trip_exp/approaches/{name}.py"
+
+
+def pretrain_code(name: str) -> tuple[str, ...]:
+    """The pretraining of an approach's own net (its entry's `pretrained`): the FCNs'
+    pretraining code, the registry that says how, and the module that is its net."""
+    return (*PRETRAIN, "trip_exp/approaches/__init__.py", approach_module(name))
+
+
+# TripNet's AlexNet, pretrained on the same rooms (its own stage).
+PRETRAIN_TRIPNET = pretrain_code("tripnet")
 
 
 def approach_code(name: str, sources: tuple[str, ...] = ()) -> tuple[str, ...]:

@@ -3,6 +3,3 @@
 defaults:
   - override /fusion: early
   - override /modality: hha
-# The early stage's default point (sweeps/grid_early.yaml): the grid's low rate.
-optimiser:
-  lr_choice: low

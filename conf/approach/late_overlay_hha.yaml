@@ -3,6 +3,3 @@
 defaults:
   - override /fusion: late_overlay
   - override /modality: hha
-# The nets of the none stage's default point (sweeps/grid_late_overlay.yaml): the low rate.
-optimiser:
-  lr_choice: low

@@ -1,5 +1,7 @@
 # Late proportional fusion (MixDCNN): per-pixel confidence gating of the two streams.
 defaults:
-  - /schema_fusion_late_prop@_here_
+  - /schema_FusionBase@_here_
   - _self_
 name: late_prop
+# Its chosen point, Table I's row: the optimiser's rate high (the paper grid's first rate).
+lr_choice: high

@@ -1,7 +1,7 @@
 # VGG16 FCN-32s (Long et al.), the paper's net for every approach. width 1 = the paper's
 # channel counts (134M parameters); the profile sets `width` (scaled down for CPU runs).
 defaults:
-  - /schema_model_fcn32s_vgg16@_here_
+  - /schema_FCNConfig@_here_
   - _self_
 name: fcn32s_vgg16
 dropout: 0.5

@@ -3,12 +3,13 @@
 # image regions, region scores painted back into a pixel map. Colour only, no fusion, so
 # choosing it also chooses fusion=none modality=rgb.
 defaults:
-  - /schema_model_tripnet@model
+  - /schema_TripNetConfig@model
   - _self_
   - override /fusion: none
   - override /modality: rgb
 model:
   name: tripnet
+  lr_choice: high  # its chosen point, Table II's row: the optimiser's rate
   dropout: 0.5
   region: 0.25   # region side as a fraction of the image height
   overlap: 0.5   # between neighbouring regions

@@ -5,7 +5,7 @@ defaults:
   - /schema_optimiser_adam@_here_
   - _self_
 name: adam
-lr_choice: high
+lr_choice: ${oc.select:model.lr_choice,${oc.select:fusion.lr_choice,high}}  # the approach's point (conf/fusion, conf/model); a grid sets it
 lrs: {high: 1.0e-3, low: 1.0e-4}
 lr: ${.lrs.${.lr_choice}}
 betas: [0.9, 0.999]

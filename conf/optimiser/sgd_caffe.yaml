@@ -4,7 +4,7 @@ defaults:
   - /schema_optimiser_sgd_caffe@_here_
   - _self_
 name: sgd_caffe
-lr_choice: high            # the paper's grid: high | low
+lr_choice: ${oc.select:model.lr_choice,${oc.select:fusion.lr_choice,high}}  # the approach's point (conf/fusion, conf/model); a grid sets it
 lrs: {high: 1.0e-10, low: 1.0e-12}
 lr: ${.lrs.${.lr_choice}}  # or set optimiser.lr directly (the authors' final runs: docs/facts.md §5)
 momentum: 0.99

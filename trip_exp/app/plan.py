@@ -5,50 +5,58 @@ wall time; a sweep total at the end.
 
 Estimates come from measured seconds per training iteration: the FINISHED fold runs of the
 same approach (model, fusion, modality), profile and host in a local store (read-only), else
-the figures measured for the profile on a 2-core CPU when the results were committed
-(`MEASURED`)."""
+the profile's rates in `rates.json` (written by `python -m trip_exp.tools.rates`, which reads
+a store through the same queries, `fold_rates` and `pretrain_rates`). An approach or model the
+file has no rate for is assumed as slow as the slowest it has, and the plan says so."""
 
 from __future__ import annotations
 
+import json
 import platform
 import sys
+from pathlib import Path
 
 from omegaconf import DictConfig
 
-# Seconds per training iteration (validation included) of each approach, and per pretraining
-# iteration, as `dvc repro` measured them for the committed results (channels-last and the
-# fast path): 2-core CPU, two jobs side by side with 1 thread each; smoke: `+sweep=table1` and
-# `+sweep=table2` one job at a time on a fresh cache. `job`: what a job costs beyond its
-# training (starting, test predictions, scoring, logging), `pretrain_net` the same for one
-# pretrained net (rendering its rooms), from the same runs' wall times; `twin_frame` a frame of
-# the twin rendered on first use. The store's own runs
-# on this host replace the rates (`measured_rate`).
-MEASURED = {
-    "cpu": {  # 2-core AMD EPYC (AVX2), 2026-12-18/19, the committed 3-seed `dvc repro`
-        "none": 0.037,
-        "early": 0.039,
-        "mid": 0.067,
-        "late_prop": 0.071,
-        "tripnet": 0.45,  # the 2026-12-19 rerun, regions resized in the input's layout
-        "pretrain": 0.035,
-        "pretrain_tripnet": 0.41,  # made on demand in a 1-thread job (its stage, at 2: 0.40)
-        "job": 10.0,
-        "pretrain_net": 47.0,  # rendering its 270 rooms (`pretrain._frames`: 46-48 s, 2026-12-19)
-        "twin_frame": 0.24,  # rendering the twin on a fresh cache (118 frames in 28.5 s)
-    },
-    "smoke": {  # the same machine and day
-        "none": 0.025,
-        "early": 0.023,
-        "mid": 0.037,
-        "late_prop": 0.040,
-        "tripnet": 0.28,  # before the layout change: now less
-        "pretrain": 0.025,
-        "pretrain_tripnet": 0.28,  # as its fine-tuning
-        "job": 4.0,
-        "pretrain_net": 2.0,
-        "twin_frame": 0.07,
-    },
-}
+RATES_FILE = Path(__file__).with_name("rates.json")
+# Pretraining runs made before TripNet had its own net carry no model tag: they are FCN-32s'.
+UNTAGGED_MODEL = "fcn32s_vgg16"
+SECTION_WORDS = {"train": "training", "pretrain": "pretraining"}
+
+
+def profile_rates(profile: str) -> dict:
+    """The profile's entry of `RATES_FILE` (`{}` for a profile never measured); read on each
+    call, so a file rewritten by the rates command is what the next plan uses."""
+    return json.loads(RATES_FILE.read_text())["profiles"].get(profile, {})
+
+
+def by_name(profile: str) -> dict[str, float]:
+    """The profile's training rates and overheads by name (approach, or `job`...)."""
+    rates = profile_rates(profile)
+    return {n: e["seconds"] for s in ("train", "overhead") for n, e in rates.get(s, {}).items()}
+
+
+# The file's rates as imported, for callers that index them by profile and name.
+MEASURED = {p: by_name(p) for p in json.loads(RATES_FILE.read_text())["profiles"]}
+
+
+def known(profile: str, section: str, name: str) -> tuple[float | None, str | None]:
+    """(seconds per iteration, note) from the file: `name`'s rate in `section` (`train`: by
+    approach, `pretrain`: by model), else the section's slowest with a note saying so, else
+    (None, None) where the profile has no rate at all."""
+    entries = profile_rates(profile).get(section, {})
+    if name in entries:
+        return float(entries[name]["seconds"]), None
+    if not entries:
+        return None, None
+    # An approach nobody measured yet: rather too long an estimate than too short.
+    slowest = max(entries, key=lambda n: entries[n]["seconds"])
+    rate = float(entries[slowest]["seconds"])
+    return rate, (
+        f"no measured {SECTION_WORDS[section]} rate for {name} ({profile} profile), assumed the "
+        f"slowest known: {slowest}'s {rate:g} s per iteration "
+        "(`python -m trip_exp.tools.rates` measures it)"
+    )
 
 
 def show(jobs: list[list[str]]) -> None:
@@ -89,45 +97,57 @@ def show(jobs: list[list[str]]) -> None:
 def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | None, str]:
     """(lines to print, estimated seconds or None, 'run' | 'skip')."""
     from trip_exp.approaches import of, run_name
+    from trip_exp.tracking.runs import finished_line
 
-    name, approach = run_name(cfg), of(cfg)
+    name = run_name(cfg)
     done = finished(cfg)
     if done:
-        return [f"{name}: already finished as run {done} (resume=false reruns it)"], 0.0, "skip"
-    lines, seconds = [], 0.0
+        return [finished_line(name, done)], 0.0, "skip"
     folds = fold_count(cfg)
-    if not approach.trains:
-        from trip_exp.pipeline.experiment import source_config
-
-        sources = approach.sources(cfg.modality.name).values()
-        runs = ", ".join(f"fusion={f} modality={m}" for f, m in sources)
-        lines.append(f"{name}: trains nothing, combines the nets of {runs}")
-        from trip_exp.tracking.provenance import config_hash
-
-        for fusion, modality in sources:
-            single = source_config(cfg, fusion, modality)
-            key = run_name(single)
-            if config_hash(single) in planned:
-                continue
-            planned.add(config_hash(single))
-            if (run := finished(single)) is not None:
-                lines.append(f"uses {key}: finished as run {run}")
-                continue
-            s = job_seconds(single, folds)
-            seconds = None if s is None or seconds is None else seconds + s
-            lines.append(f"first runs fusion={fusion} modality={modality}: {estimate(s)}")
+    if not of(cfg).trains:
+        lines, seconds = combining_plan(cfg, name, folds, planned)
         return lines, add(seconds, overhead(cfg, "job")), "run"
-    s = job_seconds(cfg, folds)
+    s, note = job_seconds(cfg, folds)
     its = int(cfg.train.iterations)
-    lines.append(f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}")
+    lines = [f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}", *noted(note)]
     if t := twin_seconds(cfg, planned):
         lines.append(t[0])
         s = add(s, t[1])
     p = pretraining_seconds(cfg, planned)
     if p:
-        lines.append(p[0])
+        lines += p[0]
         s = None if s is None or p[1] is None else s + p[1]
     return lines, s, "run"
+
+
+def combining_plan(
+    cfg: DictConfig, name: str, folds: int, planned: set[str]
+) -> tuple[list[str], float | None]:
+    """A combining approach's lines and seconds: the source runs no job of the sweep runs and
+    the store has not finished."""
+    from trip_exp.approaches import of, run_name
+    from trip_exp.pipeline.approach import source_config
+    from trip_exp.tracking.provenance import config_hash
+
+    sources = of(cfg).sources(cfg.modality.name).values()
+    runs = ", ".join(f"fusion={f} modality={m}" for f, m in sources)
+    lines, seconds = [f"{name}: trains nothing, combines the nets of {runs}"], 0.0
+    for fusion, modality in sources:
+        single = source_config(cfg, fusion, modality)
+        if config_hash(single) in planned:
+            continue
+        planned.add(config_hash(single))
+        if (run := finished(single)) is not None:
+            lines.append(f"uses {run_name(single)}: finished as run {run}")
+            continue
+        s, note = job_seconds(single, folds)
+        seconds = None if s is None or seconds is None else seconds + s
+        lines += [f"first runs fusion={fusion} modality={modality}: {estimate(s)}", *noted(note)]
+    return lines, seconds
+
+
+def noted(note: str | None) -> list[str]:
+    return [] if note is None else [note]
 
 
 def twin_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float] | None:
@@ -177,63 +197,84 @@ def fold_count(cfg: DictConfig) -> int:
 
 
 def overhead(cfg: DictConfig, what: str) -> float:
-    """`MEASURED`'s cost of a job or a pretrained net beyond its training, 0 if unmeasured."""
-    return MEASURED.get(cfg.profile.name, {}).get(what, 0.0)
+    """The file's cost of a job, a pretrained net or a twin frame beyond its training, 0 if
+    unmeasured."""
+    entry = profile_rates(cfg.profile.name).get("overhead", {}).get(what)
+    return 0.0 if entry is None else float(entry["seconds"])
 
 
 def add(seconds: float | None, more: float) -> float | None:
     return None if seconds is None else seconds + more
 
 
-def job_seconds(cfg: DictConfig, folds: int) -> float | None:
-    """One job's training over its folds and its fixed cost (`overhead`)."""
-    rate = seconds_per_iteration(cfg)
-    return add(
-        None if rate is None else rate * int(cfg.train.iterations) * folds, overhead(cfg, "job")
-    )
+def job_seconds(cfg: DictConfig, folds: int) -> tuple[float | None, str | None]:
+    """One job's training over its folds and its fixed cost (`overhead`), and the note of an
+    assumed rate."""
+    rate, note = seconds_per_iteration(cfg)
+    its = int(cfg.train.iterations)
+    return add(None if rate is None else rate * its * folds, overhead(cfg, "job")), note
 
 
-def seconds_per_iteration(cfg: DictConfig) -> float | None:
+def seconds_per_iteration(cfg: DictConfig) -> tuple[float | None, str | None]:
     """Measured on this host for this approach and profile (the store's finished fold runs),
-    else the committed measurement (`MEASURED`), else None."""
+    else the file's rate of the approach (`known`)."""
     from trip_exp.approaches import of
 
-    approach = of(cfg).name
-    args = (cfg.model.name, cfg.fusion.name, cfg.modality.name)
-    return measured_rate(cfg, SECONDS_SQL, args, approach)
+    found = store_rate(cfg, fold_rates, (cfg.model.name, cfg.fusion.name, cfg.modality.name))
+    return (found, None) if found is not None else known(cfg.profile.name, "train", of(cfg).name)
 
 
-def measured_rate(cfg: DictConfig, sql: str, args: tuple, measured: str) -> float | None:
-    """`sql`'s mean seconds per iteration over this profile's and host's runs in a local store
-    (read-only; never creates one), else `MEASURED[profile][measured]`, else None."""
-    from trip_exp.tracking.sqlite_reader import read_store
+def store_rate(cfg: DictConfig, query, group) -> float | None:
+    """`query`'s mean seconds per iteration of `group` over this profile's and host's runs in
+    a local store (read-only; never creates one), else None."""
     from trip_exp.tracking.store import tracking_uri
 
     try:
-        rows = read_store(tracking_uri(cfg), sql, (cfg.profile.name, platform.node(), *args))
+        found = query(tracking_uri(cfg), cfg.profile.name, platform.node())
     except LookupError:  # no local store yet (or a server: its runs may be other machines')
-        rows = []
-    if rows and rows[0][0]:
-        return float(rows[0][0])
-    return MEASURED.get(cfg.profile.name, {}).get(measured)
+        return None
+    total, runs = found.get(group, (0.0, 0))
+    return total / runs if runs else None
 
 
-SECONDS_SQL = """
-SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
+def fold_rates(uri: str, profile: str, host: str, experiment: str | None = None) -> dict:
+    """(model, fusion, modality) -> (sum of seconds per iteration, fold runs) over the
+    FINISHED fold runs of a local store (any experiment where None); LookupError without one."""
+    from trip_exp.tracking.sqlite_reader import read_store
+
+    rows = read_store(uri, FOLD_RATES_SQL, (profile, host, experiment, experiment))
+    return {(m, f, mo): (total, n) for m, f, mo, total, n in rows if n}
+
+
+def pretrain_rates(uri: str, profile: str, host: str, experiment: str | None = None) -> dict:
+    """model -> (sum of seconds per iteration, runs) over the FINISHED pretraining runs."""
+    from trip_exp.tracking.sqlite_reader import read_store
+
+    rows = read_store(uri, PRETRAIN_SQL, (UNTAGGED_MODEL, profile, host, experiment, experiment))
+    return {model: (total, n) for model, total, n in rows if n}
+
+
+FOLD_RATES_SQL = """
+SELECT md.value, f.value, mo.value, SUM(m.value / CAST(p.value AS REAL)),
+       COUNT(m.value / CAST(p.value AS REAL)) FROM runs r
+JOIN experiments e ON e.experiment_id = r.experiment_id
 JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'fold'
 JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
 JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
-JOIN tags md ON md.run_uuid = r.run_uuid AND md.key = 'model' AND md.value = ?
-JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fusion' AND f.value = ?
-JOIN tags mo ON mo.run_uuid = r.run_uuid AND mo.key = 'modality' AND mo.value = ?
+JOIN tags md ON md.run_uuid = r.run_uuid AND md.key = 'model'
+JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fusion'
+JOIN tags mo ON mo.run_uuid = r.run_uuid AND mo.key = 'modality'
 JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
 JOIN tags par ON par.run_uuid = r.run_uuid AND par.key = 'mlflow.parentRunId'
 JOIN params p ON p.run_uuid = par.value AND p.key = 'train.iterations'
-WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active' AND (? IS NULL OR e.name = ?)
+GROUP BY md.value, f.value, mo.value
 """
 
 
-def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float | None] | None:
+def pretraining_seconds(
+    cfg: DictConfig, planned: set[str]
+) -> tuple[list[str], float | None] | None:
     """The twin-pretrained nets a job would make first (model.init=twin, not cached yet)."""
     if cfg.model.init != "twin":
         return None
@@ -247,29 +288,34 @@ def pretraining_seconds(cfg: DictConfig, planned: set[str]) -> tuple[str, float 
     if not missing:
         return None
     planned.update(f"pretrain-{m}" for m in missing)
-    rate = pretraining_rate(cfg)
+    rate, note = pretraining_rate(cfg)
     its = int(settings(cfg)["iterations"])
     seconds = None if rate is None else (rate * its + overhead(cfg, "pretrain_net")) * len(missing)
-    return f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}", seconds
+    line = f"pretrains the {', '.join(missing)} net(s) first: {estimate(seconds)}"
+    return [line, *noted(note)], seconds
 
 
-def pretraining_rate(cfg: DictConfig) -> float | None:
-    """Seconds per pretraining iteration: this host's finished pretraining runs of the profile
-    in the store (any experiment), else `MEASURED`, else None."""
-    measured = "pretrain_tripnet" if cfg.model.name == "tripnet" else "pretrain"
-    return measured_rate(cfg, PRETRAIN_SQL, (cfg.model.name,), measured)
+def pretraining_rate(cfg: DictConfig) -> tuple[float | None, str | None]:
+    """Seconds per pretraining iteration of the model: this host's finished pretraining runs
+    of the profile in the store (any experiment), else the file's (`known`)."""
+    found = store_rate(cfg, pretrain_rates, cfg.model.name)
+    if found is not None:
+        return found, None
+    return known(cfg.profile.name, "pretrain", cfg.model.name)
 
 
 PRETRAIN_SQL = """
-SELECT AVG(m.value / CAST(p.value AS REAL)) FROM runs r
+SELECT COALESCE(md.value, ?), SUM(m.value / CAST(p.value AS REAL)),
+       COUNT(m.value / CAST(p.value AS REAL)) FROM runs r
+JOIN experiments e ON e.experiment_id = r.experiment_id
 JOIN tags lvl ON lvl.run_uuid = r.run_uuid AND lvl.key = 'level' AND lvl.value = 'pretrain'
 JOIN tags pr ON pr.run_uuid = r.run_uuid AND pr.key = 'profile' AND pr.value = ?
 JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'host' AND h.value = ?
 LEFT JOIN tags md ON md.run_uuid = r.run_uuid AND md.key = 'model'
 JOIN latest_metrics m ON m.run_uuid = r.run_uuid AND m.key = 'train_seconds'
 JOIN params p ON p.run_uuid = r.run_uuid AND p.key = 'pretrain.iterations'
-WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active'
-  AND COALESCE(md.value, 'fcn32s_vgg16') = ?
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active' AND (? IS NULL OR e.name = ?)
+GROUP BY 1
 """
 
 

@@ -21,6 +21,20 @@ PAIR_LABELS = {"d": "RGB-D", "hha": "RGB-HHA"}
 
 
 @dataclass(frozen=True)
+class PretrainedNet:
+    """How an approach's own net is pretrained on the twin's rooms (`trip_exp.pretraining`),
+    the stand-in for the net its paper started from. Approaches without one start from the
+    FCN-32s nets, which the pretraining makes without the registry."""
+
+    prefix: str  # its nets' names: `<prefix>-<modality>` (tripnet-rgb)
+    modalities: tuple[str, ...]  # the modalities it is pretrained on
+    model_keys: tuple[str, ...]  # the `model.*` keys its net depends on (in its cache key)
+    steps: str  # its sub-block of `profile.pretrain` (its own iterations and val_every)
+    build: Callable  # (cfg, n_classes) -> the net to pretrain, one score per room class
+    note: str  # its run's note; "{modality}" and "{profile}" are filled in
+
+
+@dataclass(frozen=True)
 class Approach:
     name: str  # the module's name: a fusion option, or a model option with its own net
     label: str  # the table's first column ("Late Overl.")
@@ -36,6 +50,9 @@ class Approach:
     combine: Callable | None = None
     fixed: dict[str, str] = field(default_factory=dict)  # groups it chooses (tripnet: fusion)
     streams: int = 2  # 1: one net on one modality; 2: colour and the modality
+    pretrained: PretrainedNet | None = None  # a net of its own, pretrained its own way
+    # What the paper's net started from where its profile names no file (the report's protocol).
+    paper_start: str = ""
 
     def row_label(self, modality: str) -> tuple[str, str]:
         """The table row's two columns: ("Late Overl.", "RGB-HHA"), ("None", "Depth")."""

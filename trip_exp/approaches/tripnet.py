@@ -22,7 +22,7 @@ from torch import nn
 
 from trip_exp.models.vgg_fcn import N_CLASSES, msra_, scaled
 
-from . import Approach
+from . import Approach, PretrainedNet
 
 
 def _even(channels: int, width: float) -> int:
@@ -127,4 +127,14 @@ APPROACH = Approach(
     table="II",
     fixed={"fusion": "none", "modality": "rgb"},
     streams=1,
+    paper_start="ImageNet's AlexNet (the prototype's)",
+    pretrained=PretrainedNet(
+        prefix="tripnet",
+        modalities=("rgb",),
+        model_keys=("name", "region", "overlap", "crop"),
+        steps="tripnet",  # a region net costs ~20 FCN steps: the profile gives it fewer
+        build=build,
+        note="The twin-pretrained {modality} TripNet (AlexNet) of the {profile} profile: the "
+        "CPU stand-in for the ImageNet AlexNet the prototype started from.",
+    ),
 )

@@ -89,6 +89,9 @@ class Grid(StrEnum):
 @dataclass
 class FusionBase:
     name: Fusion = MISSING
+    # The approach's chosen point (Table I's row, the `default` grid): the optimiser's rate
+    # follows it (conf/optimiser/*.yaml), so `fusion=F modality=M` is the row F-M.
+    lr_choice: LrChoice = LrChoice.high
 
 
 @dataclass
@@ -138,6 +141,7 @@ class FCNConfig:
 
 @dataclass
 class TripNetConfig(FCNConfig):
+    lr_choice: LrChoice = LrChoice.high  # its chosen point: a net of its own, its own rate
     region: float = 0.25
     overlap: float = 0.5
     crop: int = 227
@@ -323,11 +327,11 @@ def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="schema_config", node=ExperimentConfig)
     cs.store(name="schema_pretrain", node=PretrainConfig)
+    # A fusion's or model's own file names the schema that types it (`schema_<Class>`, the
+    # base one for a fusion without keys of its own), so adding an approach edits no list here.
+    for node in (FusionBase, EarlyFusion, MidFusion, LateOverlayFusion, FCNConfig, TripNetConfig):
+        cs.store(name=f"schema_{node.__name__}", node=node)
     options = {
-        # A fusion without keys of its own takes the base schema.
-        "fusion": {f.value: FusionBase for f in Fusion}
-        | {"early": EarlyFusion, "mid": MidFusion, "late_overlay": LateOverlayFusion},
-        "model": {"fcn32s_vgg16": FCNConfig, "tripnet": TripNetConfig},
         "data": {"synthetic": SyntheticData, "trip_dataset": TripDataset},
         "optimiser": {"adam": Adam, "sgd_caffe": CaffeSGD},
     }

@@ -3,11 +3,13 @@ floors with its lowest-validation-loss snapshot kept, its test-floor predictions
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from trip_exp.approaches import build_model, check_config, checkpoint_files, of, start_nets
+from trip_exp.approaches import build_model, checkpoint_files, of, start_nets
 from trip_exp.data import data_root, discover, iter_frames, make_folds
 from trip_exp.data.dataset import Sample, make_samples, stream_modalities
 from trip_exp.data.folds import Fold
@@ -16,7 +18,19 @@ from trip_exp.scoring.metrics import Scores, frame_stats, object_pixels, operati
 from trip_exp.training.loop import TrainResult, predict, train
 from trip_exp.training.stacked import train_stacked
 
-from .fold_runs import FoldResult
+
+@dataclass
+class FoldResult:
+    """What one fold computes: its curves and operating points, test predictions, per-frame
+    sufficient statistics, how training went, and the everything-is-trip predictor."""
+
+    fold: Fold
+    curves: dict[str, np.ndarray]
+    points: dict[str, dict[str, float]]
+    predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
+    training: TrainResult | None = None
+    trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
+    frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
 
 
 def seed_everything(seed: int) -> None:
@@ -24,8 +38,8 @@ def seed_everything(seed: int) -> None:
 
 
 def load(cfg: DictConfig):
-    """Check the approach, read every frame once, split the folds, make the samples."""
-    check_config(cfg)
+    """Read every frame once, split the folds, make the samples (of a checked config:
+    `approaches.check_config`)."""
     root = data_root(cfg.data)
     sequences = discover(root, cfg.data.get("hha_root"))
     modalities = stream_modalities(of(cfg).streams, cfg.modality.name)
@@ -89,7 +103,9 @@ def run_fold(
     weights: dict | None = None,
 ) -> FoldResult:
     """`weights`: the streams' checkpoint files (default: `start_weights`)."""
-    seed = int(cfg.seed)
+    from trip_exp.training.loop import TrainSettings
+
+    seed, settings = int(cfg.seed), TrainSettings.from_config(cfg)
     seed_everything(seed)
     model = build_model(cfg, start_weights(cfg) if weights is None else weights)
     train_set = [samples[k] for k in fold.train]
@@ -98,13 +114,13 @@ def run_fold(
         model,
         train_set,
         val_set,
-        cfg,
+        settings,
         seed,
         desc=desc or fold.name,
         progress=progress,
         on_validate=on_validate,
     )
-    return tested(cfg, fold, model, result, samples)
+    return tested(settings, fold, model, result, samples)
 
 
 def run_folds_stacked(
@@ -118,7 +134,9 @@ def run_folds_stacked(
 ) -> list[FoldResult]:
     """`run_fold` for several folds at once (`train.stack`): each fold's net starts as
     `run_fold`'s would, and all train in one stacked computation (`stacked.train_stacked`)."""
-    seed = int(cfg.seed)
+    from trip_exp.training.loop import TrainSettings
+
+    seed, settings = int(cfg.seed), TrainSettings.from_config(cfg)
     weights = start_weights(cfg) if weights is None else weights
     models = []
     for _ in folds:
@@ -128,19 +146,21 @@ def run_folds_stacked(
         models,
         [[samples[k] for k in f.train] for f in folds],
         [[samples[k] for k in f.val] for f in folds],
-        [cfg] * len(folds),
+        settings,
         [seed] * len(folds),
         desc=desc,
         progress=progress,
         on_validate=on_validate,
     )
-    return [tested(cfg, f, m, r, samples) for f, m, r in zip(folds, models, results, strict=True)]
+    trained = zip(folds, models, results, strict=True)
+    return [tested(settings, f, m, r, samples) for f, m, r in trained]
 
 
-def tested(cfg, fold: Fold, model, result: TrainResult, samples: dict) -> FoldResult:
-    """The trained net of a fold on its test floor: predictions, curves and points."""
+def tested(settings, fold: Fold, model, result: TrainResult, samples: dict) -> FoldResult:
+    """The trained net of a fold on its test floor (on `settings`' device and computation, a
+    `TrainSettings`): predictions, curves and points."""
     test_set = [samples[k] for k in fold.test]
-    return fold_result(fold, test_set, predict(model, test_set, cfg), result)
+    return fold_result(fold, test_set, predict(model, test_set, settings), result)
 
 
 def fold_result(fold: Fold, test_set, probs, training: TrainResult | None = None) -> FoldResult:
@@ -155,3 +175,16 @@ def fold_result(fold: Fold, test_set, probs, training: TrainResult | None = None
         trivial=trivial(test_set),
         frames=frames,
     )
+
+
+def fold_from_frames(fold: Fold, frames: dict, training: TrainResult | None, trivial: dict):
+    """A fold rebuilt from its saved per-frame statistics (a continued job keeps the folds it
+    finished): the curves exactly as computed then, so its numbers are an uninterrupted job's."""
+    curves = scores_of(frames).curves()
+    return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
+
+
+def combined_fold(cfg: DictConfig, fold: Fold, samples: dict, predictions: dict) -> FoldResult:
+    """A combining approach on one fold, from its sources' test predictions ({role: list})."""
+    test_set = [samples[k] for k in fold.test]
+    return fold_result(fold, test_set, of(cfg).combine(cfg, predictions, test_set))

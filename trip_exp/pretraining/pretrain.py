@@ -25,6 +25,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import get_type_hints
 
 import numpy as np
 import torch
@@ -32,8 +33,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from trip_exp.app.stopping import Killed, exit_killed, follow_parent, stop_on_signals
 from trip_exp.config import CONF_DIR, PROJECT_ROOT, check_command_line, check_launcher, run_app
+from trip_exp.config.schema import PretrainSettings, Steps
 from trip_exp.data.dataset import Sample
 from trip_exp.errors import USER_EXIT, UserError
+from trip_exp.training.loop import OptimiserSettings, TrainSettings, forward, resolve_device, train
 
 from .rooms import CLASSES, render_rooms, samples_of
 
@@ -45,27 +48,52 @@ class PretrainError(UserError, ValueError):
     """A pretraining setting that cannot work; names the key."""
 
 
-def is_tripnet(cfg: DictConfig) -> bool:
-    return cfg.model.name == "tripnet"
+# The nets every fusion starts from: the default, pretrained without the registry, so the
+# FCNs' pretrain stage depends on no approach's code.
+FCN = "fcn32s_vgg16"
+FCN_NOTE = (
+    "The twin-pretrained {modality} FCN-32s of the {profile} profile: the CPU stand-in for the "
+    "NYUDv2 nets the paper starts from."
+)
+# The sub-blocks of `profile.pretrain` that are a net's own steps (`PretrainedNet.steps`).
+OWN_STEPS = tuple(k for k, t in get_type_hints(PretrainSettings).items() if t is Steps)
+
+
+def own_net(cfg: DictConfig):
+    """The registry entry of a model pretrained its own way (`Approach.pretrained`); None for
+    the FCN-32s."""
+    name = cfg.model.name
+    if name == FCN:
+        return None
+    from trip_exp import approaches
+
+    entry = approaches.get(name) if name in approaches.names() else None
+    if entry is None or entry.pretrained is None:
+        made = [FCN] + [a.name for a in approaches.every() if a.pretrained is not None]
+        raise PretrainError(f"model={name}: pretraining makes {' and '.join(made)}")
+    return entry
 
 
 def settings(cfg: DictConfig) -> dict:
-    """The profile's `pretrain` block as the configured net trains: TripNet at its own
-    `tripnet` iterations where the profile gives them (a region net costs ~20 FCN steps)."""
+    """The profile's `pretrain` block as the configured net trains: a net of its own at its
+    own steps where the profile gives them (`PretrainedNet.steps`)."""
     block = OmegaConf.to_container(cfg.profile.pretrain, resolve=True)
-    steps = {k: v for k, v in (block.pop("tripnet", None) or {}).items() if v is not None}
-    return block | steps if is_tripnet(cfg) else block
+    own = {k: block.pop(k, None) or {} for k in OWN_STEPS}
+    entry = own_net(cfg)
+    if entry is None:
+        return block
+    return block | {k: v for k, v in own[entry.pretrained.steps].items() if v is not None}
 
 
 def spec(cfg: DictConfig, modality: str) -> dict:
     """Everything a pretrained net depends on, its code included; hashed into its cache name."""
-    from trip_exp.result_code import PRETRAIN, PRETRAIN_TRIPNET
-    from trip_exp.tracking.provenance import code_fingerprint
+    from trip_exp.result_code import PRETRAIN, pretrain_code
+    from trip_exp.tracking.provenance import code_fingerprint, runtime
 
-    p = cfg.profile
+    p, entry = cfg.profile, own_net(cfg)
     # An FCN's spec has no model key: its nets keep the names and records they had before
     # TripNet was pretrained too.
-    net = ("name", "region", "overlap", "crop") if is_tripnet(cfg) else ()
+    net = entry.pretrained.model_keys if entry else ()
     return ({"model": {k: cfg.model[k] for k in net}} if net else {}) | {
         "version": PRETRAIN_VERSION,
         "modality": modality,
@@ -81,7 +109,9 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "channels_last": bool(cfg.train.channels_last),
         "fast_path": bool(cfg.train.fast_path),
         "amp": bool(cfg.train.amp),
-        "code": code_fingerprint(PRETRAIN_TRIPNET if is_tripnet(cfg) else PRETRAIN),
+        "code": code_fingerprint(pretrain_code(entry.name) if entry else PRETRAIN),
+        # threads, kernel level, library lock: each changes the bits (`provenance.runtime`)
+        "runtime": runtime(cfg),
     }
 
 
@@ -97,8 +127,8 @@ def cache_path(cfg: DictConfig, modality: str) -> Path:
 
 
 def net_name(cfg: DictConfig, modality: str) -> str:
-    """`<modality>` for an FCN-32s, `tripnet-<modality>` for TripNet's AlexNet."""
-    return f"tripnet-{modality}" if is_tripnet(cfg) else modality
+    """`<modality>` for an FCN-32s, `<prefix>-<modality>` for a net of its own (tripnet-rgb)."""
+    return f"{entry.pretrained.prefix}-{modality}" if (entry := own_net(cfg)) else modality
 
 
 # --- training ------------------------------------------------------------------------------------
@@ -120,32 +150,26 @@ def optimiser_recipe(lr: float) -> dict:
     return recipe | {"lr": lr, "final_lr_mult": 1, "first_lr_mult": 1, "shared_lr_mult": 1}
 
 
-def _train_cfg(cfg: DictConfig) -> DictConfig:
-    """The `train()` settings of a pretraining."""
+def train_settings(cfg: DictConfig) -> TrainSettings:
+    """What a pretraining trains by: its own steps and optimiser, the job's device and
+    computation (`train.*`, which change the bits, so they are in its spec)."""
     p = settings(cfg)
-    optimiser = optimiser_recipe(float(p["lr"]))
-    return OmegaConf.create(
-        {
-            "train": {
-                "iterations": int(p["iterations"]),
-                "val_every": int(p["val_every"]),
-                "device": cfg.train.device,
-                "amp": bool(cfg.train.amp),
-                "channels_last": bool(cfg.train.channels_last),
-                "fast_path": bool(cfg.train.fast_path),
-            },
-            "optimiser": optimiser,
-        }
+    return TrainSettings(
+        iterations=int(p["iterations"]),
+        val_every=int(p["val_every"]),
+        optimiser=OptimiserSettings.from_config(optimiser_recipe(float(p["lr"]))),
+        device=str(cfg.train.device),
+        amp=bool(cfg.train.amp),
+        channels_last=bool(cfg.train.channels_last),
+        fast_path=bool(cfg.train.fast_path),
     )
 
 
-def mean_iou(model, samples: list[Sample], train_cfg: DictConfig) -> tuple[float, list[float]]:
+def mean_iou(model, samples: list[Sample], settings: TrainSettings) -> tuple[float, list[float]]:
     """Mean over the classes present of the IoU on the validation rooms (at the input size)."""
-    from trip_exp.training.loop import forward, resolve_device
-
     n = len(CLASSES)
     confusion = np.zeros((n, n), np.int64)
-    device = resolve_device(train_cfg.train.device)
+    device = resolve_device(settings.device)
     model.to(device).eval()
     with torch.no_grad():
         for s in samples:
@@ -168,13 +192,15 @@ def check(cfg: DictConfig, modality: str) -> None:
         raise PretrainError(f"modality={modality}: pretraining makes {', '.join(MODALITIES)} nets")
     if cfg.profile.get("pretrain") is None:
         raise PretrainError(f"profile={cfg.profile.name} has no `pretrain` settings")
-    if cfg.model.name not in ("fcn32s_vgg16", "tripnet"):
-        raise PretrainError(f"model={cfg.model.name}: pretraining makes fcn32s_vgg16 and tripnet")
-    if is_tripnet(cfg) and modality != "rgb":
-        raise PretrainError(f"model=tripnet takes modality=rgb (colour only), not {modality}")
-    p, own = settings(cfg), cfg.profile.pretrain.get("tripnet") or {}
+    net = entry.pretrained if (entry := own_net(cfg)) else None
+    if net is not None and modality not in net.modalities:
+        raise PretrainError(
+            f"model={cfg.model.name} takes modality={'|'.join(net.modalities)}, not {modality}"
+        )
+    p = settings(cfg)
+    own = (cfg.profile.pretrain.get(net.steps) or {}) if net else {}
     for key in ("iterations", "val_every"):
-        where = "tripnet." if is_tripnet(cfg) and own.get(key) is not None else ""
+        where = f"{net.steps}." if own.get(key) is not None else ""
         if int(p[key]) < 1:
             raise PretrainError(f"profile.pretrain.{where}{key} must be at least 1, not {p[key]}")
 
@@ -206,6 +232,7 @@ def _frames(cfg, modality: str, progress: bool) -> tuple[list[Sample], list[Samp
 def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
     from trip_exp.tracking.provenance import library_versions
 
+    note = entry.pretrained.note if (entry := own_net(cfg)) else FCN_NOTE
     return {
         "level": "pretrain",
         "model": cfg.model.name,
@@ -218,13 +245,7 @@ def _tags(cfg, modality: str, s: dict, git: dict) -> dict[str, str]:
         "mlflow.source.git.dirty": git["dirty"],
         "mlflow.source.name": "python -m trip_exp.pretraining",
         "mlflow.source.type": "LOCAL",
-        "mlflow.note.content": (
-            f"The twin-pretrained {modality} TripNet (AlexNet) of the {cfg.profile.name} "
-            "profile: the CPU stand-in for the ImageNet AlexNet the prototype started from."
-            if is_tripnet(cfg)
-            else f"The twin-pretrained {modality} FCN-32s of the {cfg.profile.name} profile: "
-            "the CPU stand-in for the NYUDv2 nets the paper starts from."
-        ),
+        "mlflow.note.content": note.format(modality=modality, profile=cfg.profile.name),
     } | {f"version.{k}": v for k, v in library_versions().items()}
 
 
@@ -232,7 +253,6 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     from trip_exp.tracking.provenance import flat_params, git_state
     from trip_exp.tracking.runs import Tracker
     from trip_exp.tracking.store import tracking_uri
-    from trip_exp.training.loop import train
 
     check(cfg, modality)
     s, seed = spec(cfg, modality), int(cfg.profile.pretrain.seed)
@@ -241,7 +261,7 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
     train_set, val_set = _frames(cfg, modality, progress)
     torch.manual_seed(seed)
     model = _net(cfg, modality)
-    tcfg = _train_cfg(cfg)
+    how = train_settings(cfg)
     tracker = Tracker(tracking_uri(cfg), experiment or experiment_name(cfg))
     git = git_state()
     with tracker.run(name, _tags(cfg, modality, s, git)) as run_id:
@@ -251,8 +271,8 @@ def _pretrain(cfg, modality, out, progress, experiment) -> dict:
             tracker.client.log_text(run_id, git["diff"], "git.diff")
         live = tracker.live_losses(run_id)
         desc = name.replace("-", " ", 1)  # pretrain tripnet-rgb
-        result = train(model, train_set, val_set, tcfg, seed, desc, progress, on_validate=live)
-        miou, per_class = mean_iou(model, val_set, tcfg)
+        result = train(model, train_set, val_set, how, seed, desc, progress, on_validate=live)
+        miou, per_class = mean_iou(model, val_set, how)
         record = {
             "modality": modality,
             "classes": list(CLASSES),
@@ -285,10 +305,8 @@ def _net(cfg, modality: str):
     """The net to pretrain, with one score per room class."""
     from trip_exp.models import FCN32s, set_fast_path
 
-    if is_tripnet(cfg):  # imported here: the FCNs' pretraining does not run TripNet's code
-        from trip_exp.approaches import tripnet
-
-        return tripnet.build(cfg, n_classes=len(CLASSES))
+    if (entry := own_net(cfg)) is not None:
+        return entry.pretrained.build(cfg, n_classes=len(CLASSES))
     channels = 1 if modality == "d" else 3
     width, dropout = float(cfg.model.width), float(cfg.model.dropout)
     model = FCN32s(channels, width, dropout, source=modality, n_classes=len(CLASSES))

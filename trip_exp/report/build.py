@@ -216,7 +216,8 @@ def table_header(experiment: str, rows: list[Row]) -> str:
         "paper's (difference), percent. Ours is the max-F1 point of the fold-averaged curves (the "
         "folds' curves averaged at every threshold, one threshold for all folds), which is "
         "how we read the paper's 'averaged performance from cross validation'; it is not the "
-        "mean of each fold's own best point. Bold is the best of ours in each column; rows "
+        "mean of each fold's own best point. Bold is the best of ours in each column among the "
+        "rows the paper reports; rows "
         "pick the grid point with the lowest mean validation loss; the last row is the "
         "everything-is-trip predictor on the same folds."
     )

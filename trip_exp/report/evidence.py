@@ -350,14 +350,30 @@ def evaluate_claims(
     out = []
     for claim in claims:
         tv = values.get(claim["table"])
-        names = _as_list(claim["a"]) + _as_list(claim["b"])
         table_paper = paper[claim["table"]]
+        names = claim_names(claim, table_paper)
         if tv is None or not all(n in tv.point for n in names):
             out.append(judge(claim, table_paper, None, None))
             continue
         idle = [n for n in names if not tv.learned[n]]
         out.append(judge(claim, table_paper, tv.point, tv.resampled, tv.per_seed, idle))
     return out
+
+
+def claim_names(claim: dict, table_paper: dict[str, dict[str, float]]) -> list[str]:
+    """A claim's approaches, its "best of" set `b` included: rows the paper reports (its
+    numbers are in `table_paper`). An exploratory row (other settings, an approach the paper
+    has not) has NaN there: the paper compared none, so none may stand in its set."""
+    names = _as_list(claim["a"]) + _as_list(claim["b"])
+    unreported = [
+        n for n in names if not table_paper.get(n) or any(map(math.isnan, table_paper[n].values()))
+    ]
+    if unreported:
+        raise ValueError(
+            f"claim {claim['id']} names {', '.join(unreported)}, which the paper does not "
+            f"report: a claim compares the paper's rows (claims.yaml)"
+        )
+    return names
 
 
 def _percent(values: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

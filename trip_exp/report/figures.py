@@ -86,52 +86,63 @@ def seeds_figure(rows, trivial_f1: float | None) -> Figure:
     return fig
 
 
+# Exploratory rows' dashes (a paper row is solid or dashed), a new one for each of an
+# approach's variants, so a variant reads apart from its paper row without colour too.
+VARIANT_DASHES = ((0, (1, 1.5)), (0, (5, 1.5, 1, 1.5, 1, 1.5)), (0, (1, 3)), (0, (8, 2, 1, 2)))
+HUES = tuple(PALETTE[i] for i in (0, 1, 2, 4, 3, 5))  # blue, orange, green, purple, ...
+
+
+def single_stream(row: Row) -> bool:
+    from trip_exp.approaches import get
+
+    return get(row.fusion).streams == 1
+
+
+def line_styles(sel: list[Row], hue_of, dashed_of) -> dict[str, tuple]:
+    """A colour per `hue_of(row)`, solid or dashed by `dashed_of(row)` for the paper's rows,
+    and a dash pattern of its own for each exploratory row (`Row.reported`)."""
+    hues = list(dict.fromkeys(hue_of(r) for r in sel))
+    colour = {h: HUES[i % len(HUES)] for i, h in enumerate(hues)}
+    extra = {h: 0 for h in hues}
+    styles = {}
+    for r in sel:
+        hue = hue_of(r)
+        style = "--" if dashed_of(r) else "-"
+        if not r.reported:
+            style = VARIANT_DASHES[extra[hue] % len(VARIANT_DASHES)]
+            extra[hue] += 1
+        styles[" ".join(r.label)] = (colour[hue], style)
+    return styles
+
+
 def figures(curves: dict[str, dict], rows: list[Row], out: Path) -> list[Path]:
+    """The paper's figures from Table I's rows. A variant's label names its settings
+    (`Row.label`) and its line has a dash pattern of its own."""
     from trip_exp.tracking import plots
 
     table1 = [r for r in rows if r.table == "I" and r.key in curves]
-
-    def named(sel):
-        return {" ".join(r.label): curves[r.key] for r in sel}
-
-    def paired(sel):
-        """One colour per fusion, solid for RGB-D and dashed for RGB-HHA: pairs read at once."""
-        fusions = list(dict.fromkeys(r.fusion for r in sel))
-        hues = [PALETTE[i] for i in (0, 1, 2, 4, 3, 5)]  # blue, orange, green, purple
-        colour = {f: hues[i % len(hues)] for i, f in enumerate(fusions)}
-        return {
-            " ".join(r.label): (colour[r.fusion], "--" if r.modality == "hha" else "-") for r in sel
-        }
-
-    made = []
+    single = [r for r in table1 if single_stream(r)]
+    fusion = [r for r in table1 if not single_stream(r)]
+    # One colour per modality without fusion; per fusion with it, solid for RGB-D and dashed
+    # for RGB-HHA, so pairs read at once.
+    plain = line_styles(single, lambda r: r.modality, lambda r: False)
+    paired = line_styles(fusion, lambda r: r.fusion, lambda r: r.modality == "hha")
+    pr, iou = plots.precision_recall, plots.iou_vs_detection
     specs = [
-        (
-            "fig_pr_nonfusion",
-            plots.precision_recall,
-            [r for r in table1 if r.fusion == "none"],
-            "Precision-recall, no fusion (Table I)",
-        ),
-        (
-            "fig_pr_fusion",
-            plots.precision_recall,
-            [r for r in table1 if r.fusion != "none"],
-            "Precision-recall, fusion (Table I)",
-        ),
-        (
-            "fig_iou_objdet",
-            plots.iou_vs_detection,
-            [r for r in table1 if r.fusion != "none"],
-            "Trip IoU vs trip object detection, fusion (Table I)",
-        ),
+        ("fig_pr_nonfusion", pr, single, plain, "Precision-recall, no fusion"),
+        ("fig_pr_fusion", pr, fusion, paired, "Precision-recall, fusion"),
+        ("fig_iou_objdet", iou, fusion, paired, "Trip IoU vs trip object detection, fusion"),
     ]
     floor = trivial_values([r for r in rows if r.table == "I"])
-    for name, make, sel, title in specs:
+    made = []
+    for name, make, sel, styles, title in specs:
         if not sel:
             continue
-        extra = {"styles": paired(sel)} if name != "fig_pr_nonfusion" else {}
-        if make is plots.precision_recall and floor is not None:
+        extra = {"styles": styles}
+        if make is pr and floor is not None:
             extra["trivial"] = floor["precision"] / 100
-        made += save_figure(make(named(sel), title=title, **extra), out / name)
+        named = {" ".join(r.label): curves[r.key] for r in sel}
+        made += save_figure(make(named, title=f"{title} (Table I)", **extra), out / name)
     return made
 
 

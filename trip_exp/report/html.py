@@ -7,12 +7,14 @@ bytes (no clock in it)."""
 from __future__ import annotations
 
 import base64
+import functools
 import math
 import re
 from pathlib import Path
 
 import numpy as np
 
+from trip_exp.config import PROJECT_ROOT
 from trip_exp.scoring.metrics import METRICS
 
 from .tables import HEADERS, Row, logged, trivial_values
@@ -27,22 +29,26 @@ FIGURES = {
     "iou_objdet": "fig_iou_objdet.png",
     "training": "fig_training.png",
 }
-# The protocol rows: what a reader compares, as the config keys a run logs. The paper's
-# column is the `paper` profile, which encodes the paper's setting (docs/facts.md).
-PROTOCOL = (  # label, the params shown, how several are joined
-    ("Data", ("data.name",), ""),
-    ("Input size (h x w)", ("data.input.height", "data.input.width"), " x "),
-    ("Net width (1 = VGG16)", ("model.width",), ""),
-    ("Streams start from", ("model.init",), ""),
-    ("Colour stream's net", ("model.weights.rgb",), ""),
-    ("Optimiser, base rate", ("optimiser.name", "optimiser.lr"), ", lr "),
-    ("Iterations per fold", ("train.iterations",), ""),
-    ("Validation every", ("train.val_every",), ""),
-    ("Folds", ("folds.name",), ""),
-    ("Grid", ("grid",), ""),
+# The protocol rows: what a reader compares, as the config keys a run logs (no keys: a row
+# of its own making, `row_settings`). The paper's column is the `paper` profile, which encodes
+# the paper's setting (docs/facts.md), composed for each approach.
+PROTOCOL = (  # label, the params shown, how several are joined, whether only training has it
+    ("Data", ("data.name",), "", False),
+    ("Input size (h x w)", ("data.input.height", "data.input.width"), " x ", False),
+    ("Net width (1 = VGG16)", ("model.width",), "", False),
+    ("Streams start from", ("model.init",), "", True),
+    ("Starting nets", (), "", True),
+    ("Optimiser, base rate", ("optimiser.name", "optimiser.lr"), ", lr ", True),
+    ("Iterations per fold", ("train.iterations",), "", True),
+    ("Validation every", ("train.val_every",), "", True),
+    ("Folds", ("folds.name",), "", False),
+    ("Grid", (), "", False),
 )
-# The paper's TripNet is its earlier prototype, an AlexNet fine-tuned from ImageNet's.
-TRIPNET_START = "ImageNet's AlexNet (the prototype's)"
+PAPER_SETTING = ("profile=paper", "grid=paper", "data=trip_dataset", "data.root=K2")
+PAPER_SETTING += ("model.weights.rgb=nyud-fcn32s-color.caffemodel",)
+PAPER_SETTING += ("model.weights.hha=nyud-fcn32s-hha.caffemodel",)
+COMBINES = "– (trains nothing: combines other rows' nets)"
+GROUPS = ("fusion", "modality", "model", "folds")  # the run's tags that choose its approach
 
 
 def pooled_runs(rows: list[Row]) -> list:
@@ -158,29 +164,109 @@ def setting_of(params: dict, key: str) -> str:
 
 
 def protocol(rows: list[Row]) -> list[dict]:
-    """The paper profile's setting against this run's, side by side."""
+    """The paper profile's setting against the runs', approach by approach: a setting that
+    is the same for every approach is one line, one that differs a line per group of
+    approaches with the same values, naming them."""
+    settings = [(r.title, row_settings(r)) for r in rows if r.run is not None]
+    out = []
+    for label, *_ in PROTOCOL:
+        groups: dict[tuple[str, str], list[str]] = {}
+        for title, values in settings:
+            if label in values:
+                groups.setdefault(values[label], []).append(title)
+        for (theirs, mine), titles in groups.items():
+            name = label if len(groups) == 1 else f"{label}: {', '.join(titles)}"
+            out.append({"label": name, "paper": theirs, "ours": mine, "same": theirs == mine})
+    return out
+
+
+def row_settings(row: Row) -> dict[str, tuple[str, str]]:
+    """(the paper's, ours) for every protocol line of one row: the paper profile composed for
+    its approach, beside the params and tags of the runs it pools (seeds that disagree are
+    joined with |)."""
+    from trip_exp.approaches import get
+
+    runs = row.seeds or [row.run]
+    cfg, paper = paper_config(*(runs[0].data.tags.get(g) for g in GROUPS))
+    trains = get(row.fusion).trains
+    out = {}
+    for label, keys, joiner, training in PROTOCOL:
+        if keys and (trains or not training):
+            mine = {joiner.join(setting_of(x.data.params, k) for k in keys) for x in runs}
+            out[label] = (joiner.join(setting_of(paper, k) for k in keys), " | ".join(sorted(mine)))
+    # A combining approach has no training settings of its own: said once, as its nets.
+    out["Starting nets"] = (paper_nets(cfg, row), our_nets(runs)) if trains else (COMBINES,) * 2
+    out["Grid"] = grid_texts(row)
+    return out
+
+
+@functools.cache
+def paper_config(*chosen: str | None) -> tuple:
+    """The paper profile for one approach's `GROUPS` (those its run tagged), and its params.
+    An option a run names but this checkout has not (an older store) is left to the default,
+    so the protocol still shows rather than the report failing."""
+    from trip_exp.config import CONF_DIR
     from trip_exp.tracking.provenance import flat_params
 
     from .tables import composed
 
-    nyud = "model.weights.rgb=nyud-fcn32s-color.caffemodel"
-    setting = ["profile=paper", "grid=paper", "data=trip_dataset", "data.root=K2", nyud]
-    paper = flat_params(composed(setting))
-    ours = next((r.run.data.params for r in rows if r.run is not None), {})
-    out = []
-    for label, keys, joiner in PROTOCOL:
-        theirs = joiner.join(setting_of(paper, k) for k in keys)
-        mine = joiner.join(setting_of(ours, k) for k in keys)
-        out.append({"label": label, "paper": theirs, "ours": mine, "same": theirs == mine})
-    tripnet = next((r.run for r in rows if r.key == "tripnet" and r.run is not None), None)
-    if tripnet is not None:
-        mine = setting_of(tripnet.data.params, "model.weights.tripnet")
-        out.append({"label": "TripNet's net", "paper": TRIPNET_START, "ours": mine, "same": False})
-    return out
+    chosen = dict(zip(GROUPS, chosen, strict=True))
+    groups = [f"{g}={v}" for g, v in chosen.items() if v and (CONF_DIR / g / f"{v}.yaml").is_file()]
+    cfg = composed([*PAPER_SETTING, *groups])
+    return cfg, flat_params(cfg)
+
+
+def paper_nets(cfg, row: Row) -> str:
+    """What the paper's streams started from: the registry's word for an approach that says
+    (`paper_start`: TripNet's ImageNet AlexNet), else the paper profile's file per stream."""
+    from trip_exp.approaches import get, start_nets
+
+    start = getattr(get(row.fusion), "paper_start", "")
+    if start:
+        return start
+    weights = cfg.model.get("weights") or {}
+    keys = [str(getattr(k, "value", k)) for k in start_nets(cfg)]
+    return ", ".join(f"{k}: {weights.get(k) or 'no file named'}" for k in keys)
+
+
+def our_nets(runs) -> str:
+    """The files the runs' streams started from (`tracking.fold_runs.weight_tags`), else the
+    files their params name (stores from before those tags), else what `model.init` means."""
+    for kind, prefix in (("tags", "weights."), ("params", "model.weights.")):
+        nets = {
+            f"{k.removeprefix(prefix)}: {Path(v).name}"
+            for x in runs
+            for k, v in getattr(x.data, kind).items()
+            if k.startswith(prefix) and v not in ("", "None")
+        }
+        if nets:
+            return ", ".join(sorted(nets))
+    return INIT_TEXT.get(runs[0].data.params.get("model.init"), "?")
+
+
+def grid_points(name: str) -> int:
+    """How many points the paper's grid has for an approach (sweeps/grid_<name>.yaml); 0
+    where it has none."""
+    from omegaconf import OmegaConf
+
+    path = PROJECT_ROOT / "sweeps" / f"grid_{name}.yaml"
+    grid = OmegaConf.select(OmegaConf.load(path), "grids.paper") if path.is_file() else None
+    values = OmegaConf.to_container(grid) if grid is not None else {}
+    return math.prod(len(str(v).split(",")) for v in values.values()) if values else 0
+
+
+def grid_texts(row: Row) -> tuple[str, str]:
+    """The paper's grid and ours as run: a row whose runs are one point ran no grid, whatever
+    `grid` its runs name, and says so."""
+    paper = grid_points(row.fusion)
+    theirs = f"{paper} points" if paper else "no grid: one point"
+    if row.points > 1:
+        return theirs, f"{row.points} points"
+    return theirs, "not run: one point" if paper else theirs
 
 
 def starting_nets(runs) -> list[tuple[str, str]]:
-    """(file name, digest) of every net the runs started from (`pipeline.fold_runs.weight_tags`),
+    """(file name, digest) of every net the runs started from (`tracking.fold_runs.weight_tags`),
     by file, each once, whichever key (`model.weights.<key>`) named it."""
     nets = set()
     for run in runs:
@@ -245,13 +331,19 @@ def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
         "data": params.get("data.name", "?"),
         "data_digest": tags.get("data_digest", "?")[:16],
         "seeds": seed_counts(rows),
-        "grid": params.get("grid", "?"),
+        "grid": grid_named(rows, params.get("grid", "?")),
         "cpu": environment.get("cpu", {}).get("model", "?"),
         "isa": environment.get("cpu", {}).get("isa", "?"),
         "span_min": (max(ends) - min(starts)) / 60000 if starts and ends else None,
         "compute_min": compute / 60,
         "runs": len(runs),
     }
+
+
+def grid_named(rows: list[Row], grid: str) -> str:
+    """The `grid` the runs name, and that none ran where every row's runs are one point."""
+    ran = any(r.points > 1 for r in rows if r.run is not None)
+    return grid if ran else f"{grid}, not run: one point per approach"
 
 
 def render(

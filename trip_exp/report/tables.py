@@ -21,7 +21,7 @@ HEADERS = ("Prec", "Rec", "F1", "Trip IoU", "Trip Obj Det")
 @dataclass
 class Row:
     table: str
-    fusion: str  # "tripnet" for TripNet's row
+    fusion: str  # the approach: a fusion, or a model of its own (`approaches.key`)
     modality: str
     paper: dict[str, float]
     run: object | None = None  # the selected mlflow Run (the first seed's, with several)
@@ -33,6 +33,7 @@ class Row:
     # Settings of the approach that differ from its registered config (`fusion.combine=max`):
     # empty for the paper's rows; a run with other settings fills a row of its own.
     variant: tuple = ()
+    points: int = 0  # grid points among its runs (`select`): 1 when no grid ran
 
     @property
     def key(self) -> str:
@@ -74,6 +75,14 @@ class Row:
 
     def has_paper(self) -> bool:
         return not any(math.isnan(v) for v in self.paper.values())
+
+    @property
+    def reported(self) -> bool:
+        """A paper's row as the paper ran it: only these take the bold; an exploratory row
+        (other settings, an approach the paper has not) stands beside them, never instead."""
+        from trip_exp.approaches import get
+
+        return self.has_paper() and not self.variant and getattr(get(self.fusion), "in_paper", True)
 
     def ours(self, metric: str) -> float | None:
         """Percent; the mean over seeds when the selected point ran with several."""
@@ -191,20 +200,10 @@ def extra_rows(rows: list[Row], runs) -> list[Row]:
     return [Row(t, f, m, dict(nan), variant=v) for t, f, m, v in found]
 
 
-# Parameters that do not make another grid point: the seed (seeds are pooled) and where or
-# how a run was done.
-NOT_A_POINT = (
-    "seed",
-    "tracking.",
-    "resume",
-    "dry_run",
-    "receipt",
-    "grid",
-    "train.threads",
-    "train.device",
-    "data.cache_dir",
-    "profile.pretrain.",  # the pretraining's recipe: the starting nets' digests stand for it
-)
+# Parameters that do not make another grid point: the seed (seeds are pooled), where or how
+# a run was done, and the pretraining's recipe (the starting nets' digests stand for it).
+NOT_A_POINT = ("seed", "tracking.", "resume", "dry_run", "receipt", "grid", "train.threads")
+NOT_A_POINT += ("train.device", "data.cache_dir", "profile.pretrain.")
 
 
 def grid_point(run) -> tuple:
@@ -220,33 +219,52 @@ def grid_point(run) -> tuple:
     return tuple(sorted((params | digests).items()))
 
 
+def seed_run(runs: list):
+    """One run of a grid point's seed. Two finished runs of the same point and seed are the
+    same configuration run twice (resume=false, a store merged in): the row must not depend on
+    which ran last or on the order the store lists them, or a rerun would take the row
+    unsaid. The resume key (config, data, code and nets) then the run id are stable names for
+    the same choice on every report; the DVC receipts pin the exact runs where that matters."""
+    tags = ("resume_key", "config_hash")
+    return min(runs, key=lambda r: (*(r.data.tags.get(t, "") for t in tags), r.info.run_id))
+
+
+def point_order(point: tuple, seeds: dict) -> tuple:
+    """Lowest mean validation loss first. A combining approach's loss is its sources', so its
+    points that differ only in how they combine tie exactly: the registered settings (fewest
+    `fusion.*` departures from them) take the tie, then the sorted settings, never time."""
+    losses = [r.data.metrics.get("val_loss", math.inf) for r in seeds.values()]
+    losses = [math.inf if math.isnan(x) else x for x in losses]
+    fusion = next(iter(seeds.values())).data.tags.get("fusion", "")
+    defaults, _ = fusion_defaults(fusion)
+    departures = sum(1 for k, v in point if k in defaults and v != defaults[k])
+    return float(np.mean(losses)), departures, point
+
+
 def select(rows: list[Row], runs) -> None:
-    """Per row, the grid point with the lowest validation loss (averaged over its seeds'
-    runs; the newest run of each seed; newest first on ties)."""
+    """Per row, the grid point with the lowest validation loss, averaged over its seeds (one
+    run per seed: `seed_run`; ties: `point_order`)."""
     for row in rows:
         mine = [r for r in runs if matches(row, r)]
-        row.candidates = len(mine)
-        points: dict[tuple, dict[str, object]] = {}
-        for r in sorted(mine, key=lambda r: -r.info.start_time):
-            points.setdefault(grid_point(r), {}).setdefault(r.data.tags.get("seed", "0"), r)
-
-        def loss(group):
-            v = [r.data.metrics.get("val_loss", math.inf) for r in group.values()]
-            v = [math.inf if math.isnan(x) else x for x in v]
-            return (float(np.mean(v)), -max(r.info.start_time for r in group.values()))
-
-        best = min(points.values(), key=loss) if points else None
-        row.seeds = [best[k] for k in sorted(best)] if best else []
-        row.run = row.seeds[0] if row.seeds else None
+        found: dict[tuple, dict[str, list]] = {}
+        for r in mine:
+            seed = r.data.tags.get("seed", "0")
+            found.setdefault(grid_point(r), {}).setdefault(seed, []).append(r)
+        points = {p: {s: seed_run(rs) for s, rs in seeds.items()} for p, seeds in found.items()}
+        row.candidates, row.points = len(mine), len(points)
+        best = min(points, key=lambda p: point_order(p, points[p]), default=None)
+        row.seeds = [] if best is None else [points[best][k] for k in sorted(points[best])]
+        row.run = (row.seeds or [None])[0]
 
 
 # --- tables ----------------------------------------------------------------------------------
 
 
 def best_values(rows: list[Row]) -> dict[str, float]:
+    """The bold: the best of ours per column among the paper's rows (`Row.reported`)."""
     best = {}
     for m in METRICS:
-        values = [r.ours(m) for r in rows if r.ours(m) is not None]
+        values = [r.ours(m) for r in rows if r.reported and r.ours(m) is not None]
         best[m] = max(values) if values else math.nan
     return best
 
@@ -256,7 +274,7 @@ def cell_md(row: Row, m: str, best: dict) -> str:
     if ours is None:
         return f"missing / {row.paper[m]:.1f}" if row.has_paper() else "missing / –"
     text = f"{ours:.1f}"
-    if round(ours, 1) == round(best[m], 1):
+    if row.reported and round(ours, 1) == round(best[m], 1):
         text = f"**{text}**"
     if row.spread(m) is not None:
         text += f" ± {row.spread(m):.1f}"
@@ -302,7 +320,7 @@ def cell_tex(row: Row, m: str, best: dict) -> str:
     if ours is None:
         return f"-- {{\\scriptsize({paper})}}"
     text = f"{ours:.1f}"
-    if round(ours, 1) == round(best[m], 1):
+    if row.reported and round(ours, 1) == round(best[m], 1):
         text = f"\\textbf{{{text}}}"
     if row.ci is not None:
         text += f" {{\\scriptsize[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]}}"
@@ -374,7 +392,6 @@ def csv_text(rows: list[Row]) -> str:
     floor = trivial_values(rows)
     if floor is not None:
         vals = [rows[0].table, "trivial", "all_trip"]
-        for m in METRICS:
-            vals += [f"{floor[m]:.2f}", "", "", "", ""]
-        lines.append(",".join(vals + ["", "", "", "", ""]))
+        vals += [x for m in METRICS for x in (f"{floor[m]:.2f}", "", "", "", "")]
+        lines.append(",".join(vals + [""] * 5))
     return "\n".join(lines) + "\n"

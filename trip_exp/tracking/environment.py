@@ -10,6 +10,7 @@ the numbers move).
 from __future__ import annotations
 
 import json
+import os
 import platform
 import re
 import zlib
@@ -66,6 +67,14 @@ def cpu() -> dict[str, str]:
     if "amx_bf16" in flags:
         isa += "+amx"
     return {"model": model, "isa": isa}
+
+
+def kernel_level() -> str:
+    """The instruction-set level this process's kernels run at: ATen's, which
+    `ATEN_CPU_CAPABILITY` caps (scripts/as_avx2.sh pins it with numpy's, oneDNN's and MKL's),
+    else the widest the CPU offers. A net trained at another level has other bits."""
+    pinned = os.environ.get("ATEN_CPU_CAPABILITY", "").strip().lower()
+    return pinned or cpu()["isa"].split("+")[0]
 
 
 def system() -> dict[str, str]:

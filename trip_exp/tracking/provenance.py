@@ -18,11 +18,12 @@ from omegaconf import DictConfig, OmegaConf
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.locking import cache_dir
 
-from .environment import cpu
+from .environment import cpu, kernel_level
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
 UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra", "grid", "grids")
-# Ditto inside `train`: the device and the thread count do not change what is computed.
+# Ditto inside `train`: the device is a setting of where (the resume key's `runtime` part
+# records what it changes); the thread count enters the key there too.
 UNHASHED_TRAIN = ("device", "threads")
 # Where the twin is cached is not what it is (its parameters are hashed; the run records the
 # data set's content digest).
@@ -80,8 +81,8 @@ def code_fingerprint(paths: tuple[str, ...]) -> str:
 def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
     """What a finished run is reused for: the same config hash, data (the content digest of
     every input folder), code (the approach's `result_code.approach_code`, and the
-    pretraining code when its nets are pretrained on demand) and starting weights (the
-    content digest of each file its streams read)."""
+    pretraining code when its nets are pretrained on demand), starting weights (the
+    content digest of each file its streams read) and the `runtime` that changes bits."""
     from trip_exp.approaches import checkpoint_files
     from trip_exp.result_code import PRETRAIN
 
@@ -99,8 +100,27 @@ def resume_key(cfg: DictConfig, roots: list[Path]) -> str:
         "data": [data_digest(r) for r in roots],
         "code": code_fingerprint(code),
         "weights": weights,
+        "runtime": runtime(cfg),
     }
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def fold_hash(key: str, fold_name: str) -> str:
+    """A fold run's own hash or resume key, from its approach run's."""
+    return hashlib.sha256(f"{key}/{fold_name}".encode()).hexdigest()[:16]
+
+
+def runtime(cfg: DictConfig) -> dict[str, str]:
+    """What changes a net's bits beside its config, data, code and weights: the torch thread
+    count (a reduction's order), the kernels' instruction-set level, and the locked library
+    versions (`requirements.lock`'s digest). A run made under another of these is another run."""
+    lock = PROJECT_ROOT / "requirements.lock"
+    threads = cfg.train.get("threads") or os.cpu_count()  # torch's default: one per core
+    return {
+        "threads": str(threads),
+        "kernels": kernel_level(),
+        "lock": file_digest(lock) if lock.is_file() else "none",
+    }
 
 
 def input_roots(cfg: DictConfig, root: Path) -> list[Path]:

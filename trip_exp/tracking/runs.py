@@ -259,6 +259,11 @@ def approach_params(params: dict[str, str]) -> dict[str, str]:
     }
 
 
+def finished_line(name: str, run_id: str) -> str:
+    """What a job that is skipped says, wherever it learns so (the job, the run, the dry run)."""
+    return f"{name}: already finished as run {run_id} (resume=false reruns it)"
+
+
 def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | None:
     """(run id, run name) of the FINISHED approach run with this config's resume key, or None
     (also when resume=false, or the twin is not generated yet). Cheap: no torch, the data

@@ -14,7 +14,7 @@ import math
 import platform
 import time
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -30,6 +30,7 @@ from trip_exp.models import place
 from trip_exp.progress import bar as progress_bar
 
 ROLES = ("base", "final", "first", "shared")
+MULTIPLIERS = ("bias_lr_mult", "final_lr_mult", "first_lr_mult", "shared_lr_mult")
 
 
 class TrainingError(UserError, RuntimeError):
@@ -52,12 +53,78 @@ def layer_role(model: nn.Module, name: str) -> str:
     return getattr(model, "layer_roles", {}).get(layer, "base")
 
 
-def param_groups(model: nn.Module, opt: DictConfig, lr: float, weight_decay: float):
+@dataclass(frozen=True)
+class OptimiserSettings:
+    """What the optimiser of a training is (`optimiser.*`): its name, rate, decay and the
+    per-layer multipliers, and the loss its steps follow."""
+
+    name: str  # sgd_caffe | adam
+    lr: float
+    weight_decay: float
+    loss: str  # sum | mean: the frame loss's reduction
+    bias_lr_mult: float = 1.0
+    final_lr_mult: float = 1.0
+    first_lr_mult: float = 1.0
+    shared_lr_mult: float = 1.0
+    momentum: float | None = None  # sgd_caffe's
+    betas: tuple[float, ...] | None = None  # adam's
+
+    @classmethod
+    def from_config(cls, opt: Mapping) -> OptimiserSettings:
+        """From `cfg.optimiser` or a recipe of the same keys (the pretraining's)."""
+        momentum, betas = opt.get("momentum"), opt.get("betas")
+        return cls(
+            name=str(opt["name"]),
+            lr=float(opt["lr"]),
+            weight_decay=float(opt["weight_decay"]),
+            loss=str(opt["loss"]),
+            **{k: float(opt[k]) for k in MULTIPLIERS},
+            momentum=None if momentum is None else float(momentum),
+            betas=None if betas is None else tuple(float(b) for b in betas),
+        )
+
+    def __post_init__(self):
+        own = {"sgd_caffe": "momentum", "adam": "betas"}.get(self.name)
+        if own is not None and getattr(self, own) is None:
+            raise ValueError(f"optimiser {self.name} needs optimiser.{own}")
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Everything the loop reads, made from the config at the entry point (`from_config`) or
+    from a recipe of its own (the pretraining's); the loop sees no config."""
+
+    iterations: int
+    val_every: int
+    optimiser: OptimiserSettings
+    # How it is computed (other float rounding, so other bits): the plain computation unless
+    # asked for.
+    device: str = "auto"  # auto | cpu | cuda | cuda:<n>
+    amp: bool = False
+    channels_last: bool = False
+    fast_path: bool = False
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig) -> TrainSettings:
+        """A fold's settings: `train.*` and `optimiser.*`."""
+        t = cfg.train
+        return cls(
+            iterations=int(t.iterations),
+            val_every=int(t.val_every),
+            optimiser=OptimiserSettings.from_config(cfg.optimiser),
+            device=str(t.device),
+            amp=bool(t.amp),
+            channels_last=bool(t.channels_last),
+            fast_path=bool(t.fast_path),
+        )
+
+
+def param_groups(model: nn.Module, opt: OptimiserSettings, lr: float, weight_decay: float):
     mults = {
         "base": 1.0,
-        "final": float(opt.final_lr_mult),
-        "first": float(opt.first_lr_mult),
-        "shared": float(opt.shared_lr_mult),
+        "final": opt.final_lr_mult,
+        "first": opt.first_lr_mult,
+        "shared": opt.shared_lr_mult,
     }
     groups: dict[tuple[str, bool], dict] = {}
     for name, p in model.named_parameters():
@@ -70,7 +137,7 @@ def param_groups(model: nn.Module, opt: DictConfig, lr: float, weight_decay: flo
                 "params": [],
                 "names": [],
                 "name": f"{role}.{'bias' if is_bias else 'weight'}",
-                "lr": lr * mults[role] * (float(opt.bias_lr_mult) if is_bias else 1.0),
+                "lr": lr * mults[role] * (opt.bias_lr_mult if is_bias else 1.0),
                 "weight_decay": 0.0 if is_bias else weight_decay,
             }
         groups[key]["params"].append(p)
@@ -79,30 +146,30 @@ def param_groups(model: nn.Module, opt: DictConfig, lr: float, weight_decay: flo
 
 
 def make_optimiser(
-    model: nn.Module, opt: DictConfig, pixels: int, fused: bool = False
+    model: nn.Module, opt: OptimiserSettings, pixels: int, fused: bool = False
 ) -> torch.optim.Optimizer:
     """SGD (Caffe) or Adam. With `loss: mean`, SGD's rate is multiplied and its weight decay
     divided by the pixel count, so each step equals the summed-loss step. Adam's steps do
     not depend on the loss scale, so they are left as they are. `fused` (`train.fast_path`):
     Adam's update in one kernel per step, the same arithmetic up to rounding."""
-    lr, wd = float(opt.lr), float(opt.weight_decay)
+    lr, wd = opt.lr, opt.weight_decay
     if opt.loss not in ("sum", "mean"):
         raise ValueError(f"optimiser.loss must be sum or mean, not {opt.loss!r}")
     if opt.name == "sgd_caffe":
         if opt.loss == "mean":
             lr, wd = lr * pixels, wd / pixels
         groups = param_groups(model, opt, lr, wd)
-        return torch.optim.SGD(groups, lr=lr, momentum=float(opt.momentum))
+        return torch.optim.SGD(groups, lr=lr, momentum=opt.momentum)
     if opt.name == "adam":
         groups = param_groups(model, opt, lr, wd)
-        return torch.optim.Adam(groups, lr=lr, betas=tuple(opt.betas), fused=fused or None)
+        return torch.optim.Adam(groups, lr=lr, betas=opt.betas, fused=fused or None)
     raise ValueError(f"unknown optimiser {opt.name!r}; choose sgd_caffe or adam")
 
 
-def memory_format(cfg: DictConfig) -> torch.memory_format:
+def memory_format(settings: TrainSettings) -> torch.memory_format:
     """`train.channels_last`: NHWC activations, measured 1.3-1.5x faster per step on CPU for
     these thin nets (benchmarks/train.py); the numbers differ from NCHW's by float rounding."""
-    return torch.channels_last if cfg.train.get("channels_last") else torch.contiguous_format
+    return torch.channels_last if settings.channels_last else torch.contiguous_format
 
 
 def forward(model: nn.Module, sample: Sample, device, fmt=torch.contiguous_format):
@@ -220,13 +287,13 @@ def train(
     model: nn.Module,
     train_set: Sequence[Sample],
     val_set: Sequence[Sample],
-    cfg: DictConfig,
+    settings: TrainSettings,
     seed: int,
     desc: str = "train",
     progress: bool = True,
     on_validate=None,
 ) -> TrainResult:
-    """Train in place for `train.iterations` steps of one frame each; the model ends holding
+    """Train in place for `settings.iterations` steps of one frame each; the model ends holding
     the snapshot with the lowest validation loss (the last one when there is no val set).
     `on_validate(train_losses, (iteration, val_loss))`, if given, sees each validation with
     the training losses since the one before, as (iteration, loss) pairs (live logging)."""
@@ -234,13 +301,12 @@ def train(
         raise ValueError("the model has nothing to train")
     if not train_set:
         raise ValueError("no training frames")
-    device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
+    device, fmt = resolve_device(settings.device), memory_format(settings)
     place(model, device, fmt).train()
-    opt_cfg = cfg.optimiser
     pixels = int(train_set[0].target.numel())
-    optimiser = make_optimiser(model, opt_cfg, pixels, bool(cfg.train.fast_path))
-    reduction, amp = opt_cfg.loss, bool(cfg.train.amp)
-    iterations, val_every = int(cfg.train.iterations), int(cfg.train.val_every)
+    optimiser = make_optimiser(model, settings.optimiser, pixels, settings.fast_path)
+    reduction, amp = settings.optimiser.loss, settings.amp
+    iterations, val_every = settings.iterations, settings.val_every
     frames = frame_order(train_set, seed)
     result = TrainResult(best_iteration=0, best_val_loss=math.inf, iterations=iterations)
     best_state = None
@@ -274,13 +340,13 @@ def trip_probability(scores: torch.Tensor) -> torch.Tensor:
 
 
 def predict(
-    model: nn.Module, samples: Sequence[Sample], cfg: DictConfig, progress: bool = False
+    model: nn.Module, samples: Sequence[Sample], settings: TrainSettings, progress: bool = False
 ) -> list[np.ndarray]:
     """Trip probabilities (float32, the frame's own size) for each sample, in eval mode."""
-    device, fmt = resolve_device(cfg.train.device), memory_format(cfg)
+    device, fmt = resolve_device(settings.device), memory_format(settings)
     place(model, device, fmt).eval()
     out = []
-    with torch.no_grad(), autocast(device, bool(cfg.train.amp)):
+    with torch.no_grad(), autocast(device, settings.amp):
         for s in progress_bar(samples, desc="predict", show=progress, leave=False):
             prob = trip_probability(forward(model, s, device, fmt))[0].cpu().numpy()
             h, w = s.shape

@@ -1,6 +1,6 @@
 """K independent nets of one architecture trained in one computation: the folds of an
-approach, each with its own frames, frame order, optimiser (learning rate and multipliers),
-validation and best snapshot, exactly `train.train`'s protocol, only computed together.
+approach, each with its own frames, frame order, optimiser state, validation and best
+snapshot, under one `TrainSettings`: exactly `train.train`'s protocol, only computed together.
 
 Each net keeps its own parameters (so its own torch optimiser steps them, as in the plain
 loop); every step stacks them along a new first axis and runs the K forward passes as one
@@ -30,6 +30,7 @@ from trip_exp.progress import bar as progress_bar
 
 from .loop import (
     TrainResult,
+    TrainSettings,
     _check,
     autocast,
     frame_order,
@@ -81,22 +82,15 @@ def stacked_forward(models: Sequence[nn.Module]) -> Callable:
     return forward
 
 
-def _check_stack(models, train_sets, val_sets, cfgs, seeds) -> None:
-    if not (len(models) == len(train_sets) == len(val_sets) == len(cfgs) == len(seeds)):
-        raise ValueError("one train set, val set, config and seed per net")
+def _check_stack(models, train_sets, val_sets, seeds) -> None:
+    if not (len(models) == len(train_sets) == len(val_sets) == len(seeds)):
+        raise ValueError("one train set, val set and seed per net")
     _same_architecture(models)
     if any(not s for s in train_sets):
         raise ValueError("no training frames")
-    first = cfgs[0].train
-    for c in cfgs[1:]:
-        for key in ("iterations", "val_every", "device", "amp", "fast_path"):
-            if c.train[key] != first[key]:
-                raise ValueError(
-                    f"stacked nets need one train.{key}, not {first[key]} and {c.train[key]}"
-                )
 
 
-def _losses(forward, samples, reductions, device, amp) -> torch.Tensor:
+def _losses(forward, samples, reduction: str, device, amp) -> torch.Tensor:
     """Net k's loss on its own frame `samples[k]`, for every k (a K vector)."""
     inputs = [
         torch.stack([s.inputs[i] for s in samples]).unsqueeze(1).to(device)
@@ -106,12 +100,9 @@ def _losses(forward, samples, reductions, device, amp) -> torch.Tensor:
     with autocast(device, amp):
         scores = forward(*inputs)[:, 0]  # K x 2 x H x W
     pixel_losses = F.cross_entropy(scores.float(), targets, reduction="none")
-    return torch.stack(
-        [
-            pixel_losses[j].sum() if reduction == "sum" else pixel_losses[j].mean()
-            for j, reduction in enumerate(reductions)
-        ]
-    )
+    # Each net's loss reduced alone, as the plain loop does (a batched reduction may round
+    # otherwise).
+    return torch.stack([p.sum() if reduction == "sum" else p.mean() for p in pixel_losses])
 
 
 def _step(losses: torch.Tensor, optimisers, it: int) -> list[float]:
@@ -131,28 +122,25 @@ def train_stacked(
     models: Sequence[nn.Module],
     train_sets: Sequence[Sequence[Sample]],
     val_sets: Sequence[Sequence[Sample]],
-    cfgs: Sequence[DictConfig],
+    settings: TrainSettings,
     seeds: Sequence[int],
     desc: str = "train",
     progress: bool = True,
     on_validate: Sequence[Callable | None] | None = None,
 ) -> list[TrainResult]:
-    """`train.train` for K nets at once: net k on `train_sets[k]` with `cfgs[k]`'s optimiser
-    and `seeds[k]`'s frame order; each ends holding its lowest-validation-loss snapshot.
-    The nets share the architecture and `train.*` (iterations, validation interval, device)."""
+    """`train.train` for K nets of one architecture at once, under one `settings`: net k on
+    `train_sets[k]` in `seeds[k]`'s frame order, with an optimiser of its own; each ends
+    holding its lowest-validation-loss snapshot."""
     k = len(models)
-    _check_stack(models, train_sets, val_sets, cfgs, seeds)
-    first = cfgs[0].train
-    device, fmt = resolve_device(first.device), torch.contiguous_format  # vmap's own layout
+    _check_stack(models, train_sets, val_sets, seeds)
+    device, fmt = resolve_device(settings.device), torch.contiguous_format  # vmap's own layout
     for m in models:
         place(m, device, fmt).train()
-    amp, iterations, val_every = bool(first.amp), int(first.iterations), int(first.val_every)
+    amp, iterations, val_every = settings.amp, settings.iterations, settings.val_every
     pixels = int(train_sets[0][0].target.numel())
-    optimisers = [
-        make_optimiser(m, c.optimiser, pixels, bool(c.train.fast_path))
-        for m, c in zip(models, cfgs, strict=True)
-    ]
-    reductions = [str(c.optimiser.loss) for c in cfgs]
+    opt = settings.optimiser
+    optimisers = [make_optimiser(m, opt, pixels, settings.fast_path) for m in models]
+    reduction = opt.loss
     orders = [frame_order(frames, seed) for frames, seed in zip(train_sets, seeds, strict=True)]
     results = [TrainResult(0, math.inf, iterations=iterations) for _ in models]
     best: list[dict | None] = [None] * k
@@ -161,13 +149,13 @@ def train_stacked(
     start = time.perf_counter()
     bar = progress_bar(range(1, iterations + 1), desc=f"{desc} x{k}", show=progress, leave=False)
     for it in bar:
-        losses = _losses(forward, [next(order) for order in orders], reductions, device, amp)
+        losses = _losses(forward, [next(order) for order in orders], reduction, device, amp)
         values = _step(losses, optimisers, it)
         for j in range(k):
             results[j].train_history.append((it, values[j]))
         if it % val_every == 0 or it == iterations:
             for j, (model, result) in enumerate(zip(models, results, strict=True)):
-                at = (it, values[j], val_sets[j], reductions[j], device, amp, fmt, on_validate[j])
+                at = (it, values[j], val_sets[j], reduction, device, amp, fmt, on_validate[j])
                 state = validation_point(model, result, *at)
                 best[j] = state if state is not None else best[j]
             vals = [r.val_history[-1][1] for r in results]

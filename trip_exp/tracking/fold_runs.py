@@ -1,30 +1,26 @@
-"""What a fold run logs to MLflow (its max-F1 metrics, a table of its operating points, curves
-and their figures, test predictions, per-frame counts, its frames as dataset inputs) and what
-a rerun reads back from it (a finished fold, a single-modality net's predictions)."""
+"""What the fold and approach runs log to MLflow and what a rerun reads back: a fold's max-F1
+metrics, a table of its operating points, curves and their figures, test predictions and
+per-frame counts (the artifacts' names are here), its frames as dataset inputs; an approach
+run's fold-averaged values; a finished fold and a source net's predictions read back. It
+computes nothing: the numbers come from `pipeline` (result code), so renaming an artifact or
+rewording a tag reruns no training."""
 
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from trip_exp.data.folds import Fold
-from trip_exp.scoring.metrics import METRICS, in_percent, operating_points, scores_of
-from trip_exp.tracking.runs import temp_dir
+from trip_exp.pipeline.approach import ApproachResult
+from trip_exp.pipeline.fold import FoldResult, fold_from_frames
+from trip_exp.scoring.metrics import METRICS, in_percent
 from trip_exp.training.loop import TrainResult
 
+from .runs import temp_dir
 
-@dataclass
-class FoldResult:
-    fold: Fold
-    curves: dict[str, np.ndarray]
-    points: dict[str, dict[str, float]]
-    predictions: dict[tuple[str, str], np.ndarray]  # test frame key -> trip probabilities
-    training: TrainResult | None = None
-    trivial: dict[str, float] = field(default_factory=dict)  # everything-is-trip on the test set
-    frames: dict[str, np.ndarray] = field(default_factory=dict)  # per-frame sufficient stats
+PREDICTIONS, FRAME_STATS = "predictions.npz", "frame_stats.npz"
 
 
 def operating_table(points: dict[str, dict[str, float]], trivial: dict[str, float]) -> dict:
@@ -80,7 +76,7 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
     name = result.fold.name
     log_curves(tracker, run_id, result.curves, {name: result.curves}, f"test {name}")
     with temp_dir() as tmp:
-        path = Path(tmp) / "predictions.npz"
+        path = Path(tmp) / PREDICTIONS
         arrays = {
             f"{seq}/{samples[(seq, idx)].stem}": p.astype(np.float16)
             for (seq, idx), p in result.predictions.items()
@@ -88,7 +84,7 @@ def log_fold(tracker, run_id: str, result: FoldResult, samples: dict) -> None:
         np.savez_compressed(path, **arrays)
         tracker.log_file(run_id, path)
         # Per-frame sufficient statistics, in test-frame order (`frames` names them).
-        stats = Path(tmp) / "frame_stats.npz"
+        stats = Path(tmp) / FRAME_STATS
         names = np.array([f"{seq}/{samples[(seq, idx)].stem}" for seq, idx in result.fold.test])
         np.savez_compressed(stats, frames=names, **result.frames)
         tracker.log_file(run_id, stats)
@@ -124,23 +120,21 @@ def log_fold_inputs(tracker, run_id: str, cfg, fold: Fold, digest: str, root) ->
 
 def kept_fold(tracker, run, fold: Fold, trivial: dict[str, float]) -> FoldResult:
     """A fold that finished before its job was stopped (preempted, requeued, cancelled), read
-    back from its run: its curves from the saved per-frame counts (`frame_stats.npz`), exactly
-    as computed, so the approach's numbers are those of an uninterrupted job."""
+    back from its run's saved per-frame counts (`pipeline.fold.fold_from_frames`)."""
     with temp_dir() as tmp:
-        path = tracker.download(run.info.run_id, "frame_stats.npz", Path(tmp))
+        path = tracker.download(run.info.run_id, FRAME_STATS, Path(tmp))
         with np.load(path) as saved:
             frames = {k: saved[k] for k in saved.files if k != "frames"}
-    curves = scores_of(frames).curves()
     m, tags = run.data.metrics, run.data.tags
     training = None
     if "val_loss" in m:
         training = TrainResult(int(tags.get("best_iteration", 0)), m["val_loss"])
-    return FoldResult(fold, curves, operating_points(curves), {}, training, trivial, frames)
+    return fold_from_frames(fold, frames, training, trivial)
 
 
 def load_predictions(tracker, run_id: str, samples: dict, fold: Fold) -> list[np.ndarray]:
     with temp_dir() as tmp:
-        path = tracker.download(run_id, "predictions.npz", Path(tmp))
+        path = tracker.download(run_id, PREDICTIONS, Path(tmp))
         with np.load(path) as saved:
             out = []
             for key in fold.test:
@@ -170,3 +164,15 @@ def fold_run(tracker, approach: str, tags: dict, parent: str, cfg, fold: Fold, d
         tracker.log_params(run_id, fold_params(fold))
         log_fold_inputs(tracker, run_id, cfg, fold, digest, root)
         yield run_id
+
+
+def log_approach(tracker, run_id: str, result: ApproachResult, title: str) -> None:
+    """The approach run's values: its fold-averaged points, validation loss, each fold's F1,
+    the everything-is-trip predictor (percent), its threshold, curves and their figures."""
+    values = point_metrics(result.points) | {"val_loss": result.val_loss}
+    values |= {f"f1.{fold}": f1 for fold, f1 in result.fold_f1.items()}
+    values |= {f"trivial_{m}": v for m, v in result.trivial.items()}
+    tracker.log_metrics(run_id, in_percent(values))
+    tracker.client.set_tag(run_id, "threshold", f"{result.points['max_f1']['threshold']:.4f}")
+    series = {r.fold.name: r.curves for r in result.folds} | {"mean": result.curves}
+    log_curves(tracker, run_id, result.curves, series, title)
