@@ -182,6 +182,12 @@ def test_the_eight_approaches_with_joblib_on_a_fresh_store(tmp_path, cache):
     )
     assert "sweep: 8 FINISHED" in proc.stdout
     assert {r.info.status for r in runs_of(uri)} == {"FINISHED"}
+    # The headline command is Table I: its 8 approaches and late overlay's 3 source nets are
+    # the 11 rows `+sweep=table1` runs, each at its own chosen point, so all are reused.
+    plan = app("+sweep=table1", "profile=smoke", *JOBLIB, "dry_run=true", f"tracking.uri={uri}",
+               env=cache)  # fmt: skip
+    assert plan.returncode == 0, plan.stderr[-3000:]
+    assert "11 job(s), 11 to skip" in plan.stdout, plan.stdout[-3000:]
 
 
 @pytest.mark.slow  # 12 s: a whole sweep with a failing job

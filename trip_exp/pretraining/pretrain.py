@@ -110,8 +110,7 @@ def spec(cfg: DictConfig, modality: str) -> dict:
         "fast_path": bool(cfg.train.fast_path),
         "amp": bool(cfg.train.amp),
         "code": code_fingerprint(pretrain_code(entry.name) if entry else PRETRAIN),
-        # threads, kernel level, library lock: each changes the bits (`provenance.runtime`)
-        "runtime": runtime(cfg),
+        "runtime": runtime(cfg),  # threads, kernel level, lock: each changes the bits
     }
 
 
