@@ -68,3 +68,21 @@ def test_the_committed_results_record_the_locked_environment():
         n: v.split("+")[0] for n, v in pins.items()
     }
     assert record["cpu"]["model"] and record["python"]
+
+
+def test_check_results_names_another_cpu_and_what_follows(monkeypatch):
+    """Same CPU and level: silent. Another CPU at the recorded level: the same bits expected.
+    A wider CPU at its own level: pin it. A CPU that cannot run the level: other nets."""
+    from trip_exp.tracking import environment
+
+    avx2 = {"cpu": {"model": "AMD EPYC", "isa": "avx2"}, "kernels": "avx2"}
+    monkeypatch.setattr(environment, "cpu", lambda: {"model": "AMD EPYC", "isa": "avx2"})
+    monkeypatch.delenv("ATEN_CPU_CAPABILITY", raising=False)
+    assert environment.cpu_note(avx2) is None
+    monkeypatch.setattr(environment, "cpu", lambda: {"model": "Xeon", "isa": "avx512+amx"})
+    assert "scripts/as_avx2.sh" in environment.cpu_note(avx2)
+    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "avx2")
+    assert "the same bits" in environment.cpu_note(avx2)
+    monkeypatch.delenv("ATEN_CPU_CAPABILITY")
+    monkeypatch.setattr(environment, "cpu", lambda: {"model": "Neoverse", "isa": "aarch64"})
+    assert "cannot run" in environment.cpu_note(avx2)

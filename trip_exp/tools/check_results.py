@@ -16,7 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from trip_exp.tracking.environment import LOCK_FILE, differences
+from trip_exp.tracking.environment import LOCK_FILE, cpu_note, differences
 
 RECORD = "results/environment.json"
 
@@ -77,6 +77,9 @@ def main() -> int:
     stale = stale_stages(repo)
     if (note := environment_note(repo)) is not None:
         print(note)
+    if (record := repo / RECORD).exists():
+        if (note := cpu_note(json.loads(record.read_text()))) is not None:
+            print(note)
     if not stale:
         print("results up to date: every stage of dvc.yaml matches dvc.lock")
         return 0

@@ -91,7 +91,11 @@ def describe(lock: Path) -> dict:
     """This process's environment: `system`, the CPU, and the installed version of every
     locked package."""
     pins = locked_versions(lock) if Path(lock).exists() else {}
-    return system() | {"cpu": cpu(), "packages": installed_versions(sorted(pins))}
+    return system() | {
+        "cpu": cpu(),
+        "kernels": kernel_level(),
+        "packages": installed_versions(sorted(pins)),
+    }
 
 
 def differences(recorded: dict) -> list[str]:
@@ -113,3 +117,32 @@ def differences(recorded: dict) -> list[str]:
 
 def write(path: Path, lock: Path) -> None:
     Path(path).write_text(json.dumps(describe(lock), indent=1, sort_keys=True) + "\n")
+
+
+# The kernel levels this machine can run at, from the CPU's widest: a wider CPU can be pinned
+# to a narrower level (scripts/as_avx2.sh), never the other way.
+LEVELS = ("default", "avx2", "avx512")
+
+
+def cpu_note(recorded: dict) -> str | None:
+    """One line when this CPU or kernel level is not the recorded one, saying what follows."""
+    mine, level = cpu(), kernel_level()
+    was = recorded.get("cpu", {})
+    wanted = recorded.get("kernels") or str(was.get("isa", "")).split("+")[0]
+    if mine == was and level == wanted:
+        return None
+    here = f"this CPU is {mine['model']} ({mine['isa']}), kernels at {level}"
+    then = f"the results were made on {was.get('model', '?')} ({was.get('isa', '?')})"
+    widest = mine["isa"].split("+")[0]
+    if wanted in LEVELS and widest in LEVELS and LEVELS.index(widest) >= LEVELS.index(wanted):
+        if level == wanted:
+            return f"note: {here}; {then}: at the same kernel level ({wanted}), the same bits"
+        return (
+            f"note: {here}; {then}, kernels at {wanted}: run at that level "
+            f"(scripts/as_{wanted}.sh) for the same bits; at {level} other nets are trained, "
+            "with numbers expected inside the committed intervals"
+        )
+    return (
+        f"note: {here}; {then}, kernels at {wanted}, which this machine cannot run: other nets "
+        "are trained, with numbers expected inside the committed intervals"
+    )

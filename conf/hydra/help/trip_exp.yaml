@@ -3,8 +3,8 @@ app_name: trip_exp
 header: |
   trip_exp: one approach of "Multi-Modal Trip Hazard Affordance Detection On Construction
   Sites" (McMahon et al., RA-L 2017) over its cross-validation folds, tracked in MLflow.
-  An approach is a fusion (none, early, mid, late_overlay, late_prop) of colour with a
-  modality (d: raw depth, hha: HHA); fusion=none takes one modality alone (rgb, d or hha).
+  An approach is a fusion (the fusion group below; the paper's are none, early, mid,
+  late_overlay, late_prop) of colour with a modality (d: raw depth, hha: HHA); fusion=none takes one modality alone (rgb, d or hha).
   Each job is an MLflow run with one child run per fold; a repeated job whose config, data,
   code and starting weights are unchanged is skipped (resume=false reruns it).
 footer: |
