@@ -42,7 +42,8 @@ def show_result(cfg: DictConfig, outcome, uri: str) -> None:
     for fold, p in rows:
         print(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
     print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
-    print("\n".join(browse_lines(uri, outcome.experiment_id)))
+    if HydraConfig.get().mode != RunMode.MULTIRUN:  # a sweep says how to browse once, at its end
+        print("\n".join(browse_lines(uri, outcome.experiment_id)))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
@@ -52,11 +53,21 @@ def main(cfg: DictConfig) -> None:
     out = Path(hc.runtime.output_dir) / STATUS_FILE
     stop_on_signals()
     follow_parent()
+    plain_log_lines()
     try:
         job(cfg, hc, status, out)
     except Killed as err:  # the runs it had open ended KILLED; no receipt is written
         out.write_text(json.dumps(status | {"status": "KILLED", "error": str(err)}))
         exit_killed(err)
+
+
+def plain_log_lines() -> None:
+    """Our log records as plain lines, like every other line a job prints (Hydra's own format
+    puts a time stamp and the logger's name before each)."""
+    import logging
+
+    for handler in logging.getLogger().handlers:
+        handler.setFormatter(logging.Formatter("%(message)s"))
 
 
 def job(cfg: DictConfig, hc, status: dict, out: Path) -> None:

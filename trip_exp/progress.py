@@ -47,6 +47,12 @@ class _LogBar(_Bar):
 
         return print_status
 
+    def display(self, msg=None, pos=None):
+        # No "0 %" line of its own when a bar opens: a log shows where it got, not where it began.
+        if msg is None and self.n == 0:
+            return True
+        return super().display(msg, pos)
+
     def close(self):
         if not self.disable and self.n != self.last_print_n:
             self.refresh()

@@ -4,9 +4,14 @@ logs them and the report draws Tables I and II's from them; they change no numbe
 
 from __future__ import annotations
 
+import logging
+
 import matplotlib
 
 matplotlib.use("Agg")
+# Its font cache is built once per machine with an INFO line ("generated new fontManager"):
+# library noise in every first job's log.
+logging.getLogger("matplotlib.font_manager").setLevel(logging.WARNING)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
