@@ -28,18 +28,20 @@ def summary(uri: str, experiment: str, job_runs: list[str], started_ms: int) -> 
     select(rows, shown)
     with tempfile.TemporaryDirectory(prefix="trip_exp-sweep-") as tmp:
         add_intervals(client, rows, Path(tmp), RESAMPLES)
-    lines = [f"{'approach':<34}{'table':>6}{'seeds':>6}  F1 % [95 % interval]"]
+    # as wide as the longest label: a variant row names its settings
+    w = max([30, *(len(" ".join(r.label)) for r in rows)]) + 2
+    lines = [f"{'approach':<{w}}{'table':>6}{'seeds':>6}  F1 % [95 % interval]"]
     for table in ("I", "II"):
         mine = [r for r in rows if r.table == table]
         for r in mine:
             f1 = r.ours("f1")
             ci = f" [{r.ci['f1'][0]:.1f}, {r.ci['f1'][1]:.1f}]" if r.ci else ""
             text = "" if f1 is None else f"{f1:.1f}{ci}"
-            lines.append(f"{' '.join(r.label):<34}{table:>6}{len(r.seeds):>6}  {text}")
+            lines.append(f"{' '.join(r.label):<{w}}{table:>6}{len(r.seeds):>6}  {text}")
         floor = trivial_values(mine)
         if floor is not None and not math.isnan(floor["f1"]):
             lines.append(
-                f"{'everything-is-trip predictor':<34}{table:>6}{'':>6}  {floor['f1']:.1f}"
+                f"{'everything-is-trip predictor':<{w}}{table:>6}{'':>6}  {floor['f1']:.1f}"
             )
     if added:
         names = ", ".join(f"{r.info.run_name} ({r.info.run_id[:8]})" for r in added)
