@@ -365,3 +365,32 @@ def test_a_dry_run_estimates_pretraining_from_this_hosts_pretraining_runs(tmp_pa
         client.log_metric(run.info.run_id, "train_seconds", seconds)
         client.set_terminated(run.info.run_id, status)
     assert pretraining_rate(cfg) == (pytest.approx(0.05), None)  # only this host's finished run
+
+
+def test_an_unwritable_data_cache_is_named_before_any_work(tmp_path):
+    """TRIP_EXP_DATA somewhere it cannot be written: one line naming the variable, and nothing
+    rendered, trained or stored."""
+    db = tmp_path / "mlflow.db"
+    proc = run_app(
+        "profile=smoke", f"tracking.uri=sqlite:///{db}", env={"TRIP_EXP_DATA": "/proc/nope"}
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "error: TRIP_EXP_DATA=/proc/nope: cannot write the twin and nets cache there "
+        "(No such file or directory)"
+    ]
+    assert "rendering" not in proc.stdout + proc.stderr and not db.exists()
+
+
+def test_a_report_of_a_missing_store_leaves_no_file(tmp_path):
+    import subprocess
+    import sys
+
+    db = tmp_path / "nope.db"
+    proc = subprocess.run(
+        [sys.executable, "-m", "trip_exp.report", "--tracking-uri", f"sqlite:///{db}",
+         "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, cwd=PROJECT_ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 2 and f"no MLflow store at {db}" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

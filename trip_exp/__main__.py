@@ -129,9 +129,28 @@ def preflight(cfg: DictConfig) -> None:
 
     check_job(cfg)
     check_values(cfg)
+    check_cache_dir()
     check_data_set(cfg.data)
     check_store(tracking_uri(cfg))
     bound_tracking(cfg)
+
+
+def check_cache_dir() -> None:
+    """$TRIP_EXP_DATA (where the twin and pretrained nets are cached) must be a folder we can
+    write, or make: said before anything is rendered or trained."""
+    import tempfile
+
+    if not (value := os.environ.get("TRIP_EXP_DATA")):
+        return
+    try:
+        Path(value).mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=value):
+            pass
+    except OSError as err:
+        raise ConfigError(
+            f"TRIP_EXP_DATA={value}: cannot write the twin and nets cache there "
+            f"({err.strerror or err})"
+        ) from None
 
 
 def failed(out: Path, status: dict, message: str, code: int, multirun: bool) -> None:

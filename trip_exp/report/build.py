@@ -55,6 +55,9 @@ class ReportError(UserError, RuntimeError):
 def load_runs(uri: str, experiment: str):
     from trip_exp.tracking.store import client_for
 
+    if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
+        # MLflow would create an empty store there: a report leaves no file behind
+        raise ReportError(f"no MLflow store at {uri.removeprefix('sqlite:///')}: run jobs first")
     client = client_for(uri)
     try:
         exp = client.get_experiment_by_name(experiment)
