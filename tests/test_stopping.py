@@ -293,6 +293,15 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
     done_before = {
         r.data.tags["fold"]: r.info.run_id for r in runs(uri, "fold") if r.info.status == "FINISHED"
     }
+    # The dry run says which run the job continues and which fold it keeps.
+    from trip_exp.app.plan import job_plan
+
+    lines, _, verdict = job_plan(cfg, set())
+    (kept,) = done_before
+    assert verdict == "run" and f"continues run {first.info.run_id[:8]}, which ended KILLED" in (
+        lines[0]
+    )
+    assert lines[0].endswith(f"keeps fold(s) {kept}") and " 3 fold(s) x " in lines[1]
 
     monkeypatch.setattr(experiment, "run_fold", real)
     capsys.readouterr()

@@ -103,13 +103,14 @@ def job_plan(cfg: DictConfig, planned: set[str]) -> tuple[list[str], float | Non
     done = finished(cfg)
     if done:
         return [finished_line(name, done)], 0.0, "skip"
-    folds = fold_count(cfg)
+    folds, kept = fold_count(cfg), continued_lines(cfg, name)
+    folds -= kept[1]
     if not of(cfg).trains:
         lines, seconds = combining_plan(cfg, name, folds, planned)
         return lines, add(seconds, overhead(cfg, "job")), "run"
     s, note = job_seconds(cfg, folds)
     its = int(cfg.train.iterations)
-    lines = [f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}", *noted(note)]
+    lines = [*kept[0], f"{name}: {folds} fold(s) x {its} iterations, {estimate(s)}", *noted(note)]
     if t := twin_seconds(cfg, planned):
         lines.append(t[0])
         s = add(s, t[1])
@@ -182,6 +183,17 @@ def finished(cfg: DictConfig) -> str | None:
         print(f"warning: {failure}; planning every job as new", file=sys.stderr)
         return None
     return None if found is None else found[0]
+
+
+def continued_lines(cfg: DictConfig, name: str) -> tuple[list[str], int]:
+    """What a job that continues a stopped run says, and how many folds it keeps."""
+    from trip_exp.tracking.runs import continued
+
+    if (found := continued(cfg)) is None:
+        return [], 0
+    run_id, status, kept = found
+    keeps = f"keeps fold(s) {', '.join(kept)}" if kept else "keeps no fold"
+    return [f"{name}: continues run {run_id[:8]}, which ended {status}; {keeps}"], len(kept)
 
 
 def fold_count(cfg: DictConfig) -> int:

@@ -259,6 +259,25 @@ def approach_params(params: dict[str, str]) -> dict[str, str]:
     }
 
 
+def continued(cfg: DictConfig) -> tuple[str, str, list[str]] | None:
+    """For a dry run: the stopped run this job would continue, its status and kept folds
+    (`sqlite_reader.continued_approach`); None when none, or the store is not local sqlite."""
+    from trip_exp.data import existing_root
+
+    from .sqlite_reader import continued_approach
+
+    root = existing_root(cfg.data)
+    if not cfg.resume or root is None:
+        return None
+    roots = input_roots(cfg, root)
+    if not all(r.is_dir() for r in roots):
+        return None
+    try:
+        return continued_approach(tracking_uri(cfg), experiment_name(cfg), resume_key(cfg, roots))
+    except LookupError:
+        return None
+
+
 def finished_line(name: str, run_id: str) -> str:
     """What a job that is skipped says, wherever it learns so (the job, the run, the dry run)."""
     return f"{name}: already finished as run {run_id} (resume=false reruns it)"

@@ -54,3 +54,33 @@ def finished_approach(uri: str, experiment: str, key: str) -> tuple[str, str] | 
         raise LookupError(experiment)  # MLflow creates it
     rows = read_store(uri, _FINISHED_SQL, (key, experiment))
     return rows[0] if rows else None
+
+
+_UNFINISHED_SQL = """
+SELECT r.run_uuid, r.status FROM runs r
+JOIN experiments e ON e.experiment_id = r.experiment_id
+JOIN tags h ON h.run_uuid = r.run_uuid AND h.key = 'resume_key' AND h.value = ?
+WHERE e.name = ? AND e.lifecycle_stage = 'active' AND r.lifecycle_stage = 'active'
+  AND r.status IN ('KILLED', 'FAILED')
+  AND NOT EXISTS (SELECT 1 FROM tags p WHERE p.run_uuid = r.run_uuid
+                  AND p.key = 'mlflow.parentRunId')
+ORDER BY r.start_time DESC LIMIT 1
+"""
+_KEPT_SQL = """
+SELECT f.value FROM runs r
+JOIN tags p ON p.run_uuid = r.run_uuid AND p.key = 'mlflow.parentRunId' AND p.value = ?
+JOIN tags f ON f.run_uuid = r.run_uuid AND f.key = 'fold'
+WHERE r.status = 'FINISHED' AND r.lifecycle_stage = 'active' ORDER BY f.value
+"""
+
+
+def continued_approach(uri: str, experiment: str, key: str) -> tuple[str, str, list[str]] | None:
+    """The stopped (KILLED or FAILED) approach run a job with this resume key continues, as
+    `Tracker.unfinished_run` finds it: (run id, status, the folds it keeps), or None."""
+    if not experiment_exists(uri, experiment):
+        return None
+    rows = read_store(uri, _UNFINISHED_SQL, (key, experiment))
+    if not rows:
+        return None
+    run_id, status = rows[0]
+    return run_id, status, [f for (f,) in read_store(uri, _KEPT_SQL, (run_id,))]
