@@ -1,0 +1,119 @@
+"""The MLflow store that made `results/`, shipped beside them so a reviewer can browse the runs
+behind every table cell from a fresh clone.
+
+    python -m trip_exp.tools.store pack --from sqlite:////abs/mlflow.db   # after `dvc repro`
+    python -m trip_exp.tools.store open [--ui]                          # in any clone
+
+`pack` copies the store's sqlite file and the artifacts a reviewer opens and the report reads
+(curves, tables, figures, configs, `frame_stats.npz`) into `results/mlflow/`, leaving out the
+test predictions (`predictions.npz`: the bulk, and only a combining approach's rerun reads
+them), with artifact locations written relative to that folder. `open` makes a working copy of
+the sqlite file under `.cache/` (git-ignored; MLflow writes to a store it opens) whose
+locations point at this clone's `results/mlflow/artifacts`, wherever the clone is, and prints
+the `mlflow ui` command (`--ui` runs it)."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sqlite3
+import sys
+from pathlib import Path
+
+from trip_exp.config import PROJECT_ROOT
+from trip_exp.tracking.fold_runs import PREDICTIONS
+
+SHIPPED = PROJECT_ROOT / "results" / "mlflow"
+WORK = PROJECT_ROOT / ".cache" / "mlflow-results"
+HERE = "file://TRIP_EXP_SHIPPED_STORE"  # stands for results/mlflow/artifacts in the copy
+LEFT_OUT = (PREDICTIONS,)
+
+
+class StoreError(RuntimeError):
+    pass
+
+
+def _db(uri: str) -> Path:
+    path = Path(uri.removeprefix("sqlite:///"))
+    if not uri.startswith("sqlite:///") or not path.is_file():
+        raise StoreError(f"{uri}: not a local sqlite MLflow store")
+    return path
+
+
+def relocate(db: Path, old: str, new: str) -> None:
+    """Every artifact location under `old` rewritten under `new` (experiments and runs)."""
+    con = sqlite3.connect(db)
+    with con:
+        for table, column in (("experiments", "artifact_location"), ("runs", "artifact_uri")):
+            con.execute(
+                f"UPDATE {table} SET {column} = ? || substr({column}, ?) WHERE {column} LIKE ?",
+                (new, len(old) + 1, old.replace("%", r"\%") + "%"),
+            )
+    con.close()
+
+
+def pack(uri: str, out: Path = SHIPPED) -> dict[str, int]:
+    """Copy the store into `out`; returns the bytes of the sqlite file and the artifacts."""
+    src = _db(uri)
+    con = sqlite3.connect(f"{src.as_uri()}?mode=ro", uri=True)
+    roots = [r for (r,) in con.execute("SELECT artifact_location FROM experiments")]
+    if out.exists():
+        shutil.rmtree(out)
+    (out / "artifacts").mkdir(parents=True)
+    con.execute("VACUUM INTO ?", (str(out / "mlflow.db"),))
+    con.close()
+    for root in roots:
+        folder = Path(root.removeprefix("file://"))
+        if root.startswith("file://") and folder.is_dir():
+            shutil.copytree(
+                folder, out / "artifacts" / folder.name, ignore=shutil.ignore_patterns(*LEFT_OUT)
+            )
+            relocate(out / "mlflow.db", root, f"{HERE}/{folder.name}")
+    arts = sum(p.stat().st_size for p in (out / "artifacts").rglob("*") if p.is_file())
+    return {"sqlite": (out / "mlflow.db").stat().st_size, "artifacts": arts}
+
+
+def open_copy(shipped: Path = SHIPPED, work: Path = WORK) -> str:
+    """A working copy of the shipped store pointing at this clone's artifacts; its URI."""
+    if not (shipped / "mlflow.db").is_file():
+        raise StoreError(f"no shipped store in {shipped}: `pack` writes it after `dvc repro`")
+    work.mkdir(parents=True, exist_ok=True)
+    db = work / "mlflow.db"
+    shutil.copyfile(shipped / "mlflow.db", db)
+    relocate(db, HERE, (shipped / "artifacts").resolve().as_uri())
+    return f"sqlite:///{db}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m trip_exp.tools.store",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("pack", help="copy a store into results/mlflow/")
+    p.add_argument("--from", dest="uri", required=True, help="sqlite:////abs/path/mlflow.db")
+    o = sub.add_parser("open", help="a working copy of results/mlflow/ for `mlflow ui`")
+    o.add_argument("--ui", action="store_true", help="run the MLflow UI on it")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "pack":
+            sizes = pack(args.uri)
+            mb = {k: f"{v / 2**20:.1f} MB" for k, v in sizes.items()}
+            print(f"{SHIPPED}: sqlite {mb['sqlite']}, artifacts {mb['artifacts']}")
+            return 0
+        uri = open_copy()
+    except StoreError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    command = ["mlflow", "ui", "--backend-store-uri", uri, "--workers", "1"]
+    print(f"the committed runs: {' '.join(command)}\n  then http://127.0.0.1:5000")
+    if args.ui:
+        import os
+
+        os.execvp(command[0], command)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
