@@ -17,7 +17,7 @@ import numpy as np
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.scoring.metrics import METRICS
 
-from .tables import HEADERS, Row, logged, trivial_values
+from .tables import HEADERS, Row, best_values, logged, trivial_values
 from .text import comparison, seed_counts
 
 TEMPLATE = Path(__file__).with_name("report.html.j2")
@@ -60,10 +60,12 @@ def data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
 
-def cell(row: Row, m: str) -> dict:
+def cell(row: Row, m: str, best: dict) -> dict:
     ours = row.ours(m)
     return {
         "ours": None if ours is None else f"{ours:.1f}",
+        # bold means what it means in table1.md: the best of ours in the column (paper's rows)
+        "best": ours is not None and row.reported and round(ours, 1) == round(best[m], 1),
         "sd": None if row.spread(m) is None else f"{row.spread(m):.1f}",
         "ci": None if row.ci is None else f"[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]",
         "paper": f"{row.paper[m]:.1f}" if row.has_paper() else "–",
@@ -72,11 +74,12 @@ def cell(row: Row, m: str) -> dict:
 
 
 def table(rows: list[Row]) -> dict:
-    floor = trivial_values(rows)
+    floor, best = trivial_values(rows), best_values(rows)
     return {
         "headers": HEADERS,
         "rows": [
-            {"label": r.label, "cells": [cell(r, m) for m in METRICS], "run": r.run} for r in rows
+            {"label": r.label, "cells": [cell(r, m, best) for m in METRICS], "run": r.run}
+            for r in rows
         ],
         "trivial": None if floor is None else [f"{floor[m]:.1f}" for m in METRICS],
     }
