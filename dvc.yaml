@@ -284,6 +284,8 @@ stages:
           cache: false
       - results/claims.csv:
           cache: false
+      - results/per_seed.csv:
+          cache: false
       - results/environment.json:
           cache: false
       - results/fig_pr_nonfusion.png:

@@ -460,7 +460,8 @@ def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
     assert len(sources) >= 5 and all(s.startswith("data:image/png;base64,") for s in sources)
     assert not re.search(r'(src|href)="(https?:)?//', html)  # nothing fetched, no links out
     assert "fusion_beats_single" not in html and "the best fusion approach" in html
-    assert "<b>42.0</b> ± 2.8 / 46.2" in html  # None HHA's F1: seed mean ± sd / paper
+    # None HHA's F1: seed mean ± sd / paper, in bold only where it is the column's best
+    assert re.search(r"(<b>)?42\.0(</b>)? ± 2\.8 / 46\.2", html)
     assert "<td>Net width (1 = VGG16)</td><td>1.0</td>" in html  # the paper's column
     assert "<td>Data</td><td>trip_dataset</td>" in html
     reports = tracker.client.search_runs([tracker.experiment_id], "tags.level = 'report'")

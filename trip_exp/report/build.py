@@ -9,10 +9,11 @@ with the lowest mean validation loss (the paper's selection), pools its seeds an
 fold-averaged metrics at the max-F1 operating point next to the paper's, with intervals over
 seeds and test frames. An approach with no finished run is shown as missing. Outputs (written
 to a temporary folder, then moved into place): report.html (the whole report in one page),
-table1/table2 as .md, .tex and .csv, claims.md and .csv, metrics.json (for `dvc metrics
-show`), curves/<table>-<approach>.csv (for `dvc plots show`), environment.json and the
-figures fig_pr_nonfusion, fig_pr_fusion, fig_iou_objdet, fig_claims, fig_seeds and
-fig_training as .png and .pdf. It also logs them to a `report` run in the experiment.
+table1/table2 as .md, .tex and .csv, claims.md and .csv, per_seed.csv (every row's metrics
+at every seed), metrics.json (for `dvc metrics show`), curves/<table>-<approach>.csv (for
+`dvc plots show`), environment.json and the figures fig_pr_nonfusion, fig_pr_fusion,
+fig_iou_objdet, fig_claims, fig_seeds and fig_training as .png and .pdf. It also logs them
+to a `report` run in the experiment.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from .tables import (
     select,
     trivial_values,
 )
-from .text import claims_csv, claims_md, not_learned, seeds_note
+from .text import INTERVAL_SENTENCE, claims_csv, claims_md, not_learned, per_seed_csv, seeds_note
 
 
 class ReportError(UserError, RuntimeError):
@@ -122,18 +123,25 @@ def load_folds(client, run, tmp: Path):
     return Folds(folds) if folds else None
 
 
-def add_evidence(client, rows: list[Row], tmp: Path, resamples: int):
-    """Intervals on every row with per-frame statistics; the claims' verdicts."""
+def add_evidence(client, rows: list[Row], tmp: Path, resamples: int | None = None):
+    """Intervals on every row with per-frame statistics; the claims' verdicts, and the
+    tables' values (table -> `evidence.TableValues`). `resamples`: the frames' resamples a
+    block (default `evidence.RESAMPLES`)."""
     from . import evidence
 
-    stats, values = add_intervals(client, rows, tmp, resamples)
+    resamples = resamples or evidence.RESAMPLES
+    stats, values = add_intervals(client, rows, tmp, resamples, evidence.MC_TARGET)
     paper = {t: {r.key: r.paper for r in rows if r.table == t} for t in ("I", "II")}
-    return evidence.evaluate_claims(evidence.load_claims(), paper, stats, resamples, values=values)
+    claims = evidence.load_claims()
+    return evidence.evaluate_claims(claims, paper, stats, resamples, values=values), values
 
 
-def add_intervals(client, rows: list[Row], tmp: Path, resamples: int) -> tuple[dict, dict]:
+def add_intervals(
+    client, rows: list[Row], tmp: Path, resamples: int, mc_target: float | None = None
+) -> tuple[dict, dict]:
     """Each row with per-frame statistics gets its interval, learned flag and seeds' F1;
-    returns the statistics and resampled values the claims are judged on."""
+    returns the statistics and resampled values the claims are judged on (`mc_target`: more
+    resamples until the cells' ends are this precise, `evidence.table_values`)."""
     from . import evidence
 
     stats: dict[str, dict] = {"I": {}, "II": {}}
@@ -145,17 +153,18 @@ def add_intervals(client, rows: list[Row], tmp: Path, resamples: int) -> tuple[d
     for table, have in stats.items():
         if not have:
             continue
-        values[table] = tv = evidence.table_values(have, resamples)  # shared with the claims
+        tv = evidence.table_values(have, resamples, mc_target=mc_target)  # shared with the claims
+        values[table] = tv
         for r in rows:
             if r.table == table and r.key in have:
-                r.ci = {m: evidence.interval(tv.resampled[r.key][m]) for m in METRICS}
+                r.ci = {m: evidence.cell_interval(tv.ci[r.key][m]) for m in METRICS}
                 r.learned = tv.learned[r.key]
                 r.seed_f1 = [p["f1"] for p in tv.per_seed[r.key]]
     return stats, values
 
 
 def write_report(
-    uri: str, experiment: str, out: Path, receipts: Path | None = None, resamples: int = 1000
+    uri: str, experiment: str, out: Path, receipts: Path | None = None, resamples: int | None = None
 ) -> list[Row]:
     """Tables I and II, the claims and the figures from an experiment's finished runs (only
     those the receipts name, when given), written to `out` all at once: a failure leaves
@@ -178,11 +187,12 @@ def write_report(
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".report-") as tmp_name:
         tmp = Path(tmp_name)
         (tmp / "curves").mkdir()
-        verdicts = add_evidence(client, rows, tmp / "download", resamples)
+        verdicts, values = add_evidence(client, rows, tmp / "download", resamples)
         if idle := not_learned(rows):
             print(f"warning: not clearly above the trivial predictor: {', '.join(idle)}")
         (tmp / "claims.md").write_text(claims_md(verdicts))
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
+        (tmp / "per_seed.csv").write_text(per_seed_csv(rows, values))
         environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
         note = seeds_note(rows)
         write_tables(tmp, rows, experiment, table_header(experiment, rows) + note)
@@ -215,13 +225,13 @@ def table_header(experiment: str, rows: list[Row]) -> str:
         f"`{tags.get('data_digest', '?')[:12]}`, code "
         f"`{tags.get('mlflow.source.git.commit', '?')[:10]}`"
         f"{' dirty' if tags.get('mlflow.source.git.dirty') == 'true' else ''}). Each cell: "
-        "ours [95 % bootstrap interval over the test frames, resampled within each fold] / the "
-        "paper's (difference), percent. Ours is the max-F1 point of the fold-averaged curves (the "
-        "folds' curves averaged at every threshold, one threshold for all folds), which is "
-        "how we read the paper's 'averaged performance from cross validation'; it is not the "
-        "mean of each fold's own best point. Bold is the best of ours in each column among the "
-        "rows the paper reports; rows "
-        "pick the grid point with the lowest mean validation loss; the last row is the "
+        "ours ± the seeds' sd [interval] / the paper's (difference), percent; the interval: "
+        f"{INTERVAL_SENTENCE}. Each seed's values: per_seed.csv. Ours is the max-F1 point of "
+        "the fold-averaged curves (the folds' curves averaged at every threshold, one "
+        "threshold for all folds), which is how we read the paper's 'averaged performance "
+        "from cross validation'; it is not the mean of each fold's own best point. Bold is the "
+        "best of ours in each column among the rows the paper reports; rows pick the grid "
+        "point with the lowest mean validation loss; the last row is the "
         "everything-is-trip predictor on the same folds."
     )
 
@@ -289,6 +299,9 @@ def metrics(rows: list[Row], verdicts) -> dict:
             "paper": round(v.paper, 2),
             "ours": None if v.ours is None else round(v.ours, 2),
             "ci95": None if v.low is None else [round(v.low, 2), round(v.high, 2)],
+            "versus": v.versus,
+            "mdd": None if v.mdd is None else round(v.mdd, 2),
+            "paper_excluded": v.paper_excluded,
             "seeds": v.seeds,
             "holds": v.holds,
             "p_better": None if v.p_better is None else round(v.p_better, 3),

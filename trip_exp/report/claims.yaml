@@ -1,12 +1,23 @@
 # The paper's results-section claims (Section V of trip_hazard_ral2017.tex) as comparisons the
-# report evaluates by a paired bootstrap over the same test frames (trip_exp/report/evidence.py).
+# report evaluates on paired per-seed differences and the same test frames
+# (trip_exp/report/verdicts.py; the rules and their error rates: docs/evidence.md).
 #
 # a, b: approaches as <fusion>-<modality> (tripnet for TripNet), table I or II.
 # kind:
-#   greater  a beats b on `metric`; with several b, a beats the best of them in every resample
-#   approx   a - b on `metric` is about `value` points (F1 etc. in percent)
+#   greater  a beats b on `metric`; with several b, a beats each of them (the difference shown
+#            is against the one with the highest point estimate, chosen once)
+#   approx   a - b on `metric` is about `value` points (F1 etc. in percent), within `band`
 #   mean_greater  the mean over the pairs (a[i], b[i]) of a[i] - b[i] is above 0
 #   wins     a beats b on at least `count` of the five metrics
+#
+# The equivalence margin (TOST) of every greater and mean_greater claim: one rule, fixed before
+# any data was looked at; no claim may set its own.
+margin: 1.5
+margin_reason: >-
+  The paper's smallest claimed difference: Late Proportional Fusion's Trip IOU lead over the
+  other fusions, 1.5 points (Table I, Section V-B). A difference smaller than the smallest
+  one the paper itself calls an improvement is not one its claims can rest on, so "equivalent"
+  means |difference| < 1.5 points with 90 % confidence.
 claims:
   - id: fusion_beats_single
     section: V-A
@@ -66,9 +77,9 @@ claims:
     b: [none-rgb]
     value: 4.0
     # What "not as significant as some might expect" allows: a gain above 0 and at most twice
-    # the paper's 4 points. Supported when the interval lies inside, contradicted when it lies
-    # wholly outside, inconclusive when it straddles an edge (an equivalence test, not "the
-    # interval happens to contain 4", which a wide interval always would).
+    # the paper's 4 points. Supported when the 90 % interval lies inside (an equivalence test,
+    # not "the interval happens to contain 4", which a wide interval always would),
+    # contradicted when the 95 % interval lies wholly outside, inconclusive otherwise.
     band: [0.0, 8.0]
   - id: late_prop_hha_best_f1
     section: VI

@@ -17,6 +17,7 @@ VERDICT_COLOURS = {  # Okabe-Ito: told apart by colour-blind readers too
     "supported": "#009E73",
     "contradicted": "#D55E00",
     "inconclusive": "#0072B2",
+    "equivalent": "#CC79A7",
     "withheld": "#999999",
     "not run": "#999999",
 }

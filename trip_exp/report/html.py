@@ -18,7 +18,7 @@ from trip_exp.config import PROJECT_ROOT
 from trip_exp.scoring.metrics import METRICS
 
 from .tables import HEADERS, Row, best_values, logged, trivial_values
-from .text import comparison, seed_counts
+from .text import INTERVAL_SENTENCE, claim_cells, claims_intro, comparison, seed_counts
 
 TEMPLATE = Path(__file__).with_name("report.html.j2")
 FIGURES = {
@@ -86,34 +86,17 @@ def table(rows: list[Row]) -> dict:
 
 
 def verdict_rows(verdicts) -> list[dict]:
+    """The claims as the page shows them: the same cells as claims.md (`text.claim_cells`)."""
     out = []
     for v in verdicts:
-        ours = "" if v.ours is None else f"{v.ours:+.1f}"
-        c, note = v.claim, ""
-        if c["kind"] == "wins":
-            paper, ours = f"{v.paper:.0f} of 5", "" if v.ours is None else f"{v.ours:.0f} of 5"
-            note = "the paper's own table disagrees" if v.paper < c["count"] else ""
-        else:
-            paper = f"{v.paper:+.1f}"
-            if v.low is not None:
-                ours += f" [{v.low:+.1f}, {v.high:+.1f}]"
-            if c["kind"] == "approx":
-                low, high = c["band"]
-                note = (
-                    f"claimed ~{c['value']:+.1f}: supported only if the interval lies in "
-                    f"({low:+.0f}, {high:+.0f}]"
-                )
-            elif v.paper <= 0:
-                note = "the paper's own table disagrees"
+        t = claim_cells(v)
+        if v.claim["kind"] == "approx" and t["note"]:
+            t["note"] += ": supported only if the 90 % interval lies in it"
         out.append(
-            {
+            t
+            | {
                 "words": v.claim["words"],
                 "comparison": comparison(v.claim),
-                "paper": paper,
-                "note": note,
-                "ours": ours,
-                "holds": f"{v.holds} of {v.seeds}" if v.seeds else "",
-                "p_better": "" if v.p_better is None else f"{v.p_better:.2f}",
                 "verdict": v.verdict,
                 "detail": v.detail if v.verdict == "withheld" else "",
             }
@@ -362,6 +345,8 @@ def render(
     page = template.render(
         summary=summary(rows, experiment, environment),
         note=note,
+        interval=INTERVAL_SENTENCE,
+        claims_intro=claims_intro(verdicts).replace("**", ""),
         verdicts=verdict_rows(verdicts),
         table1=table([r for r in rows if r.table == "I"]),
         table2=table([r for r in rows if r.table == "II"]),

@@ -26,7 +26,7 @@ class Row:
     paper: dict[str, float]
     run: object | None = None  # the selected mlflow Run (the first seed's, with several)
     candidates: int = 0
-    ci: dict[str, tuple[float, float]] | None = None  # 95 % bootstrap interval, percent
+    ci: dict[str, tuple[float, float]] | None = None  # 95 % interval (evidence.cell_interval)
     seeds: list = field(default_factory=list)  # runs of the selected point, one per seed
     learned: bool | None = None  # F1 clearly above the trivial predictor's (evidence.learned)
     seed_f1: list = field(default_factory=list)  # each seed's F1 on its own, percent

@@ -1,10 +1,21 @@
-"""The report's words: the claims as Markdown and CSV, and the tables' note on seeds and on
-nets that did not learn."""
+"""The report's words: the claims as Markdown and CSV, each seed's values as CSV, and the
+tables' note on seeds and on nets that did not learn. What an interval covers is said in one
+sentence, `INTERVAL_SENTENCE`, wherever an interval is shown (tables, claims, report.html,
+README, docs/evidence.md)."""
 
 from __future__ import annotations
 
-from .evidence import LEARNED_RATIO
+import math
+
+from trip_exp.scoring.metrics import METRICS
+
+from .evidence import LEARNED_RATIO, THRESHOLD
 from .tables import Row
+
+INTERVAL_SENTENCE = (
+    "95 % interval for the expected value over training seeds and test frames (t interval, "
+    "Satterthwaite df; seeds' and frames' variance)"
+)
 
 
 def seed_counts(rows: list[Row]) -> str:
@@ -28,8 +39,8 @@ def seeds_note(rows: list[Row]) -> str:
         )
     else:
         text = (
-            f" {n} seeds per approach: ours is the seed mean ± the seeds' sd, and the interval a "
-            "two-level bootstrap (seeds and test frames), the uncertainty of that mean."
+            f" {n} seeds per approach: ours is the seed mean ± the seeds' sd (where one run "
+            "lands); the interval is how well the expected value is known."
         )
     if idle := not_learned(rows):
         text += (
@@ -40,57 +51,99 @@ def seeds_note(rows: list[Row]) -> str:
     return text
 
 
-def claims_md(verdicts) -> str:
+def claims_intro(verdicts) -> str:
     seeds = max((v.seeds for v in verdicts), default=0)
     over = (
-        f"a two-level paired bootstrap over the {seeds} seeds and the test frames"
+        f"{seeds} seeds, paired by index (A's seed i against B's seed i)"
         if seeds > 1
-        else "a paired bootstrap over the test frames (one seed: seed variance not measured)"
+        else "one seed: seed variance not measured"
     )
+    margin = next((v.margin for v in verdicts if v.margin is not None), 1.5)
+    resamples = max((v.resamples for v in verdicts), default=0)
+    errors = [v.mc_error for v in verdicts if v.mc_error is not None]
+    mc_text = (
+        "not estimated (too few resamples)"
+        if any(math.isnan(x) for x in errors)
+        else f"at most {max(errors, default=0.0):.3f} point"
+    )
+    return (
+        "Each claim of the paper's results section (`report/claims.yaml`) as a difference in "
+        f"percentage points between approaches at their max-F1 points ({over}): the paper's; "
+        f"ours, the mean of the per-seed differences, with its {INTERVAL_SENTENCE}; whether "
+        "that interval excludes the paper's difference; the minimum detectable difference "
+        "(MDD) at 80 % power with these seeds and frames; at how many seeds the difference "
+        "holds on its own (descriptive); P(a run of A beats a run of B) over all pairs of "
+        "their seeds (ties half) with an approximate 95 % percentile interval. Against "
+        '"the best of" several, the difference shown is against the one with the highest '
+        "point estimate (vs), and the claim is judged against each. Verdicts: **supported** "
+        "when the 95 % interval lies above 0 (against every competitor; false support at "
+        "most 2.5 %); **contradicted** when it lies below 0 (against some competitor at the "
+        "Bonferroni level 1 - 0.05/k; at most 2.5 %); **equivalent** when the 90 % interval "
+        f"lies inside ±{margin:g} points, the paper's smallest claimed difference (and no "
+        f"competitor's 90 % lower bound is below -{margin:g}; false equivalence at most 5 % "
+        "when the true difference is at least that); supported and contradicted take "
+        "precedence; **inconclusive** otherwise; **withheld** when an approach of the claim "
+        f"did not learn (F1 not clearly above {LEARNED_RATIO:g}x the everything-is-trip "
+        "predictor's). An `approx` claim is supported when its 90 % interval lies inside "
+        "the differences its words allow (its band), contradicted when its 95 % interval "
+        "lies wholly outside; `wins` counts the metrics whose 95 % interval lies above 0 "
+        "(clear wins) or below (clear losses). Each claim has its own 2.5 % false-support "
+        "rate: over the 10 claims the chance of at least one false support is at most 25 % "
+        f"(no adjustment across claims). {resamples} frame resamples, stratified by fold; "
+        f"Monte Carlo error of the interval ends {mc_text}."
+    )
+
+
+def claim_cells(v) -> dict[str, str]:
+    """A verdict's cells as text: paper, ours, excluded, MDD, holds, P(A > B), and a note."""
+    c, note = v.claim, ""
+    out = {"holds": f"{v.holds} of {v.seeds}" if v.seeds else "", "p_better": ""}
+    if c["kind"] == "wins":
+        out["paper"] = f"{v.paper:.0f} of 5"
+        out["ours"] = "" if v.ours is None else f"{v.ours:.0f} of 5 ({v.detail})"
+        out["excluded"] = out["mdd"] = "n/a" if v.ours is not None else ""
+        note = "the paper's own table disagrees" if v.paper < c["count"] else ""
+        return out | {"note": note}
+    out["paper"] = f"{v.paper:+.1f}"
+    if c["kind"] == "approx":
+        low, high = c["band"]
+        note = f"claimed ~{c['value']:+.1f}, allowed ({low:+.0f}, {high:+.0f}]"
+    elif v.paper <= 0:
+        note = "the paper's own table disagrees"
+    if v.ours is None:
+        return out | {"ours": "", "excluded": "", "mdd": "", "note": note}
+    versus = f" vs {v.versus}" if len(c["b"]) > 1 and c["kind"] != "mean_greater" else ""
+    out["ours"] = f"{v.ours:+.1f} [{v.low:+.1f}, {v.high:+.1f}]{versus}"
+    out["excluded"] = "yes" if v.paper_excluded else "no"
+    out["mdd"] = f"{v.mdd:.1f}"
+    if v.p_better is not None:
+        out["p_better"] = f"{v.p_better:.2f} [{v.p_better_low:.2f}, {v.p_better_high:.2f}]"
+    return out | {"note": note}
+
+
+def claims_md(verdicts) -> str:
     lines = [
         "### The paper's claims, checked",
         "",
-        "Each claim of the paper's results section (`report/claims.yaml`) as a difference in "
-        "percentage points between approaches at their max-F1 points (seed means): the "
-        f"paper's, ours with its 95 % interval from {over} ({RESAMPLES_TEXT}), at how many "
-        "seeds it holds on its own, and P(A > B), the chance that a run of A beats a run of B "
-        "(over all pairs of their seeds). Verdict: supported (interval above 0 and holding at "
-        "every seed), contradicted (below 0 and at no seed), inconclusive otherwise, withheld "
-        f"when an approach of the claim did not learn (F1 not clearly above {LEARNED_RATIO:g}x "
-        "the everything-is-trip predictor's). An `approx` claim is supported when its interval "
-        "lies inside the differences its words allow (its band), contradicted when it lies "
-        "wholly outside; `wins` counts the metrics whose interval is above 0.",
+        claims_intro(verdicts),
         "",
-        "| Claim | Section | Comparison | Paper | Ours [95 % CI] | Holds at | P(A > B) | Verdict |",
-        "|---|---|---|---:|---:|---:|---:|---|",
+        "| Claim | Section | Comparison | Paper | Ours [95 % interval] | Paper excluded "
+        "| MDD (80 %) | Holds at | P(a run of A beats a run of B) [approx. 95 %] | Verdict |",
+        "|---|---|---|---:|---:|---|---:|---:|---:|---|",
     ]
     for v in verdicts:
-        c = v.claim
-        paper_note = ""
-        if c["kind"] == "wins":
-            paper = f"{v.paper:.0f} of 5"
-            ours = "" if v.ours is None else f"{v.ours:.0f} of 5 ({v.detail})"
-            paper_note = " (the paper's own table disagrees)" if v.paper < c["count"] else ""
-        else:
-            paper = f"{v.paper:+.1f}"
-            ours = "" if v.ours is None else f"{v.ours:+.1f} [{v.low:+.1f}, {v.high:+.1f}]"
-            if c["kind"] == "approx":
-                low, high = c["band"]
-                paper += f" (claimed ~{c['value']:+.1f}, allowed ({low:+.0f}, {high:+.0f}])"
-            elif v.paper <= 0:
-                paper_note = " (the paper's own table disagrees)"
-        holds = f"{v.holds} of {v.seeds}" if v.seeds else ""
-        p_better = "" if v.p_better is None else f"{v.p_better:.2f}"
+        c, t = v.claim, claim_cells(v)
+        paper = t["paper"] + (f" ({t['note']})" if t["note"] else "")
         verdict = f"**{v.verdict}**" + (f" ({v.detail})" if v.verdict == "withheld" else "")
         lines.append(
-            f"| {c['words']} | {c['section']} | {comparison(c)} | {paper}{paper_note} | {ours} "
-            f"| {holds} | {p_better} | {verdict} |"
+            f"| {c['words']} | {c['section']} | {comparison(c)} | {paper} | {t['ours']} "
+            f"| {t['excluded']} | {t['mdd']} | {t['holds']} | {t['p_better']} | {verdict} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def comparison(c: dict) -> str:
-    """What the difference is, in words: against the best of a group, or a mean of pairs."""
+    """What the difference is, in words: against each of a group, or a mean of pairs."""
     metric = c.get("metric", "")
     a, b = c["a"], c["b"]
     if c["kind"] == "mean_greater":
@@ -100,12 +153,23 @@ def comparison(c: dict) -> str:
         return f"{a} - {b[0]} on each of the 5 metrics; wins needed: {c['count']}"
     if len(b) == 1:
         return f"{metric}: {a} - {b[0]}"
-    return f"{metric}: {a} - the best of {', '.join(b)} (in every resample)"
+    return f"{metric}: {a} - each of {', '.join(b)} (shown: vs the highest)"
+
+
+CSV_HEAD = (
+    "id,section,kind,metric,a,b,versus,paper,ours,ci_low,ci_high,ci90_low,ci90_high,se,df,"
+    "seed_var,frame_var,mdd,paper_excluded,mc_error,seeds,holds,per_seed,p_better,"
+    "p_better_low,p_better_high,verdict"
+)
 
 
 def claims_csv(verdicts) -> str:
-    head = "id,section,kind,metric,a,b,paper,ours,ci_low,ci_high,seeds,holds,p_better,verdict"
-    lines = [head]
+    """claims.csv: a row per claim; `per_seed` the paired differences d_i, `;`-separated."""
+
+    def num(x, digits: int = 2) -> str:
+        return "" if x is None else f"{x:.{digits}f}"
+
+    lines = [CSV_HEAD]
     for v in verdicts:
         c = v.claim
         vals = [
@@ -115,15 +179,34 @@ def claims_csv(verdicts) -> str:
             c.get("metric", "all"),
             "+".join([c["a"]] if isinstance(c["a"], str) else c["a"]),
             "+".join([c["b"]] if isinstance(c["b"], str) else c["b"]),
+            v.versus,
             f"{v.paper:.2f}",
-            *("" if x is None else f"{x:.2f}" for x in (v.ours, v.low, v.high)),
+            *(num(x) for x in (v.ours, v.low, v.high, v.low90, v.high90, v.se, v.df)),
+            *(num(x, 3) for x in (v.seed_var, v.frame_var)),
+            num(v.mdd),
+            "" if v.paper_excluded is None else str(v.paper_excluded).lower(),
+            num(v.mc_error, 3),
             str(v.seeds),
             str(v.holds),
-            "" if v.p_better is None else f"{v.p_better:.3f}",
+            ";".join(f"{d:+.2f}" for d in v.per_seed),
+            *(num(x, 3) for x in (v.p_better, v.p_better_low, v.p_better_high)),
             v.verdict,
         ]
         lines.append(",".join(vals))
     return "\n".join(lines) + "\n"
 
 
-RESAMPLES_TEXT = "1000 resamples, stratified by fold"
+def per_seed_csv(rows: list[Row], values: dict) -> str:
+    """results/per_seed.csv: every metric (percent) and the max-F1 threshold of every row at
+    every seed, each seed's run on all its test frames; `values`: table -> TableValues."""
+    lines = ["table,approach,seed,run_id,metric,value"]
+    for r in rows:
+        tv = values.get(r.table)
+        if tv is None or r.key not in tv.per_seed:
+            continue
+        for run, point in zip(r.seeds, tv.per_seed[r.key], strict=True):
+            seed = run.data.tags.get("seed", "")
+            for m in (*METRICS, THRESHOLD):
+                value = f"{point[m]:.3f}" if m == THRESHOLD else f"{point[m]:.4f}"
+                lines.append(f"{r.table},{r.key},{seed},{run.info.run_id},{m},{value}")
+    return "\n".join(lines) + "\n"

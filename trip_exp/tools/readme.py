@@ -12,6 +12,7 @@ import textwrap
 from pathlib import Path
 
 from trip_exp.config import PROJECT_ROOT
+from trip_exp.report.text import INTERVAL_SENTENCE
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 CLAIM_CHARS = 90
@@ -36,18 +37,19 @@ def section(results: Path) -> str:
     lines = [
         START,
         textwrap.fill(
-            "**Table I** (`results/table1.md`): each cell ours [95 % bootstrap interval over "
-            "the test frames] / the paper's (difference), percent, at the max-F1 point of the "
-            "fold-averaged curves; the last row is the everything-is-trip predictor on the "
-            "same folds.",
+            "**Table I** (`results/table1.md`): each cell ours ± the seeds' sd [interval] / the "
+            "paper's (difference), percent, at the max-F1 point of the fold-averaged curves; the "
+            f"interval: {INTERVAL_SENTENCE}; the last row is the everything-is-trip predictor "
+            "on the same folds.",
             92,
         ),
         "",
         *table1,
         "",
         textwrap.fill(
-            "**The paper's claims** (`results/claims.md`; paired bootstrap over the same test "
-            "frames, 1000 resamples):",
+            "**The paper's claims** (`results/claims.md`; seeds paired by index, the same test "
+            f"frames; ours [{INTERVAL_SENTENCE}]; the verdicts' rules and error rates: "
+            "docs/evidence.md):",
             92,
         ),
         "",
