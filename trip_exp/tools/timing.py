@@ -25,7 +25,7 @@ RECORD = PROJECT_ROOT / "docs" / "timing.json"
 
 
 def duration(seconds: float) -> str:
-    """59 min 57 s (the README's wording)."""
+    """51 min 47 s (the README's wording)."""
     minutes, secs = divmod(round(seconds), 60)
     return f"{minutes} min {secs} s" if minutes else f"{secs} s"
 
