@@ -283,8 +283,10 @@ def test_a_dry_run_writes_nothing_and_estimates_each_job(tmp_path, cache):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert sorted(str(p) for p in store.rglob("*")) == files
     assert os.path.getsize(store / "mlflow.db") > 0
+    # late overlay's depth net is the sweep's own (skipped) job: counted once, not again
     assert "skip fusion=none modality=d" in proc.stdout
-    assert "uses none-d: finished as run" in proc.stdout
+    assert "uses none-d" not in proc.stdout
+    assert "first runs fusion=none modality=d" not in proc.stdout
     assert "first runs fusion=none modality=rgb: ~" in proc.stdout
     assert "dry run: 2 job(s), 1 to run, 1 to skip; about " in proc.stdout
 

@@ -127,7 +127,8 @@ def test_grid_mid_launches_sixteen_jobs():
     assert proc.returncode == 0, proc.stderr
     lines = [line for line in proc.stdout.splitlines() if line.startswith(("run ", "skip "))]
     assert len(lines) == 16 and len(set(lines)) == 16
-    assert all("fusion=mid" in line and "modality=hha" in line for line in lines)
+    # the sweep file chooses its fusion in its defaults list (its point reads from it)
+    assert all("+sweep=grid_mid" in line and "modality=hha" in line for line in lines)
     assert "dry run: 16 job(s)" in proc.stdout
 
 
