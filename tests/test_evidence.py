@@ -177,7 +177,7 @@ def test_intervals_equal_a_direct_slow_resampling(data):
 def test_the_t_interval_equals_a_direct_computation(data):
     """estimate = the seed mean of the per-seed points; a = s^2 / n; b = the variance over
     frame resamples of the seed mean with the seeds fixed (each seed's run scored on the same
-    resampled frames); df Satterthwaite's; interval = estimate +- t(0.975, df) sqrt(a + b)."""
+    resampled frames), times U/(U - folds); df Satterthwaite's; interval = estimate +- t(0.975, df) sqrt(a + b)."""
     truth, probs = data
     seeds = [folds_of(truth, probs[s]) for s in (0.3, 0.35, 0.4)]
     tv = evidence.table_values({"x": seeds}, resamples=60, seed=5)
@@ -185,7 +185,8 @@ def test_the_t_interval_equals_a_direct_computation(data):
     one = evidence.identity(seeds[0])
     per_seed = np.array([100 * evidence.points(s, one)["f1"][0] for s in seeds])
     seed_mean = np.mean([100 * evidence.points(s, w)["f1"] for s in seeds], axis=0)
-    a, b = per_seed.var(ddof=1) / 3, seed_mean.var(ddof=1)
+    # b with the bootstrap's (n - 1)/n undone, pooled over the folds: 11 units in 2 folds
+    a, b = per_seed.var(ddof=1) / 3, seed_mean.var(ddof=1) * 11 / (11 - 2)
     df_f = 11 - 2  # 11 frames, 2 folds
     df = (a + b) ** 2 / (a**2 / 2 + b**2 / df_f)
     half = st.t.ppf(0.975, df) * math.sqrt(a + b)

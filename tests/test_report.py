@@ -365,8 +365,9 @@ def run_pipeline(tmp_path, grid: bool):
     assert "no finished run" not in table  # all 11 approaches
     assert "| Trivial | everything trip |" in table and "[" in table  # baseline, intervals
     claims = (repo / "results" / "claims.md").read_text()
-    verdicts = ("supported", "contradicted", "inconclusive", "withheld")
-    assert sum(claims.count(f"**{v}**") for v in verdicts) == len(
+    verdicts = ("supported", "contradicted", "equivalent", "inconclusive", "withheld")
+    rows = "\n".join(line for line in claims.splitlines() if line.startswith("| "))  # not the rules
+    assert sum(rows.count(f"**{v}**") for v in verdicts) == len(
         yaml.safe_load((PROJECT_ROOT / "trip_exp" / "report" / "claims.yaml").read_text())["claims"]
     )
     # The smoke profile's nets barely beat the trivial predictor: no verdict from them.

@@ -97,20 +97,28 @@ def estimate(per_seed: np.ndarray, resampled: np.ndarray, n_units: int, n_folds:
     resampled = np.asarray(resampled, np.float64)
     n = len(per_seed)
     a = float(np.var(per_seed, ddof=1) / n) if n > 1 else 0.0
-    b = float(np.var(resampled, ddof=1)) if len(resampled) > 1 else 0.0
+    b = float(np.var(resampled, ddof=1)) * unbias(n_units, n_folds) if len(resampled) > 1 else 0.0
     e = Estimate(float(np.mean(per_seed)), a, b, n, int(n_units), int(n_folds))
     return replace(e, mc_error=mc_error(e, resampled))
+
+
+def unbias(n_units: int, n_folds: int) -> float:
+    """The bootstrap variance of a mean of n units is (n - 1)/n of its unbiased estimate;
+    stratified by fold, U/(U - folds) undoes that, pooled over the folds. It matters when the
+    units are few (blocks of frames: the calibration's frame-dominated settings covered 88-92 %
+    without it, 92-97 % with it; docs/evidence.md "Calibration")."""
+    return n_units / (n_units - n_folds) if n_units > n_folds else 1.0
 
 
 def mc_error(e: Estimate, resampled: np.ndarray, batches: int = BATCHES) -> float:
     """Monte Carlo sd of the 95 % interval's ends: the resamples split into `batches`, each
     batch's b gives its own half-width; their sd over sqrt(batches). (The estimate itself is
     exact: only b, and through it df, come from resampling.)"""
-    size = len(resampled) // batches
+    size, f = len(resampled) // batches, unbias(e.n_units, e.n_folds)
     if size < 2:
         return math.nan
     halves = [
-        replace(e, frame_var=float(np.var(resampled[k * size : (k + 1) * size], ddof=1))).half()
+        replace(e, frame_var=float(np.var(resampled[k * size : (k + 1) * size], ddof=1)) * f).half()
         for k in range(batches)
     ]
     return float(np.std(halves, ddof=1) / math.sqrt(batches))
