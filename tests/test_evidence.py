@@ -177,7 +177,8 @@ def test_intervals_equal_a_direct_slow_resampling(data):
 def test_the_t_interval_equals_a_direct_computation(data):
     """estimate = the seed mean of the per-seed points; a = s^2 / n; b = the variance over
     frame resamples of the seed mean with the seeds fixed (each seed's run scored on the same
-    resampled frames), times U/(U - folds); df Satterthwaite's; interval = estimate +- t(0.975, df) sqrt(a + b)."""
+    resampled frames), times U/(U - folds); df Satterthwaite's; interval = estimate +-
+    t(0.975, df) sqrt(a + b)."""
     truth, probs = data
     seeds = [folds_of(truth, probs[s]) for s in (0.3, 0.35, 0.4)]
     tv = evidence.table_values({"x": seeds}, resamples=60, seed=5)
