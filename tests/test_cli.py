@@ -32,7 +32,7 @@ def test_help_lists_the_groups():
     assert "McMahon et al., RA-L 2017" in proc.stdout
     for profile in ("smoke", "cpu", "paper"):
         assert f"\n  {profile} " in proc.stdout
-    assert "Tables I and II" in proc.stdout and "min on a 2-core" in proc.stdout
+    assert "Tables I and II" in proc.stdout and "s on a 2-core CPU" in proc.stdout  # its time
     assert "dry_run=true" in proc.stdout and "train.fast_path=false" in proc.stdout
     assert "python -m trip_exp -m fusion=early,mid,late_overlay,late_prop modality=d,hha" in (
         proc.stdout
