@@ -339,6 +339,9 @@ def test_two_sweeps_started_at_once_on_one_fresh_store(tmp_path, cache):
             *JOBLIB,
             "train.iterations=2",
             f"tracking.uri={uri}",
+            # the default sweep folder, relative to the sweeps' shared working folder (not the
+            # session's, which `hermetic` would choose): both land in one folder, one second
+            "hydra.sweep.dir=multirun/${now:%Y-%m-%d}/${now:%H-%M-%S.%f}",
             env=cache,
             cwd=tmp_path,
             stderr=subprocess.STDOUT,

@@ -123,12 +123,16 @@ def in_worker() -> bool:
 _following = False
 
 
+_worker = False  # this process is a job its sweep process started (`in_worker` at start)
+
+
 def follow_parent() -> None:
     """SIGTERM to this process when the process it serves dies: the sweep process for a worker,
     `dvc repro` (skipping the shell it runs commands in) for a stage's command. Only there: a
     command started from a terminal outlives the terminal under `nohup`, as users expect."""
-    global _following
-    if _following or not (in_worker() or "DVC_STAGE" in os.environ):
+    global _following, _worker
+    _worker = _worker or in_worker()
+    if _following or not (_worker or "DVC_STAGE" in os.environ):
         return
     _following = True
     try:
@@ -154,7 +158,9 @@ def follow_parent() -> None:
 def exit_killed(err: Killed) -> None:
     """End this process after `err`: a worker at once (its parent is stopping the sweep), the
     sweep or a single run by unwinding."""
-    if in_worker():
+    # Once its sweep process is gone a worker has another parent, so `in_worker` says no:
+    # what it was when it started is what counts (loky keeps a worker that sys.exit()s alive).
+    if _worker or in_worker():
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(err.exit_code)
