@@ -37,8 +37,8 @@ def test_a_packed_store_opens_from_another_folder(tmp_path, cache):
     assert open(got).readline().startswith("threshold")
 
 
-def test_every_run_results_names_is_finished_in_the_shipped_store():
-    uri = store.open_copy()
+def test_every_run_results_names_is_finished_in_the_shipped_store(tmp_path):
+    uri = store.open_copy(work=tmp_path / "work")  # not the project's .cache/
     client = MlflowClient(uri)
     named = set()
     for receipt in (PROJECT_ROOT / "results" / "runs").glob("*.json"):

@@ -7,7 +7,8 @@ behind every table cell from a fresh clone.
 `pack` copies the store's sqlite file and the artifacts a reviewer opens and the report reads
 (curves, tables, figures, configs, `frame_stats.npz`) into `results/mlflow/`, leaving out the
 test predictions (`predictions.npz`: the bulk, and only a combining approach's rerun reads
-them), with artifact locations written relative to that folder. `open` makes a working copy of
+them) and the report runs' `report.html` (committed once, as `results/report.html`), with
+artifact locations written relative to that folder. `open` makes a working copy of
 the sqlite file under `.cache/` (git-ignored; MLflow writes to a store it opens) whose
 locations point at this clone's `results/mlflow/artifacts`, wherever the clone is, and prints
 the `mlflow ui` command (`--ui` runs it)."""
@@ -26,7 +27,8 @@ from trip_exp.tracking.fold_runs import PREDICTIONS
 SHIPPED = PROJECT_ROOT / "results" / "mlflow"
 WORK = PROJECT_ROOT / ".cache" / "mlflow-results"
 HERE = "file://TRIP_EXP_SHIPPED_STORE"  # stands for results/mlflow/artifacts in the copy
-LEFT_OUT = (PREDICTIONS,)
+# the test predictions (the bulk), and the report page, which results/report.html is already
+LEFT_OUT = (PREDICTIONS, "report.html")
 
 
 class StoreError(RuntimeError):
