@@ -259,21 +259,28 @@ def approach_params(params: dict[str, str]) -> dict[str, str]:
     }
 
 
+def lookup(cfg: DictConfig) -> tuple[str, str, str] | None:
+    """(store URI, experiment, resume key) a job's earlier runs are found by, or None when
+    resume=false or its data is not made yet (then it has none). Cheap: no torch, the data
+    digest cached by file sizes and times."""
+    from trip_exp.data import existing_root
+
+    root = existing_root(cfg.data) if cfg.resume else None
+    roots = [] if root is None else input_roots(cfg, root)
+    if not roots or not all(r.is_dir() for r in roots):
+        return None
+    return tracking_uri(cfg), experiment_name(cfg), resume_key(cfg, roots)
+
+
 def continued(cfg: DictConfig) -> tuple[str, str, list[str]] | None:
     """For a dry run: the stopped run this job would continue, its status and kept folds
     (`sqlite_reader.continued_approach`); None when none, or the store is not local sqlite."""
-    from trip_exp.data import existing_root
-
     from .sqlite_reader import continued_approach
 
-    root = existing_root(cfg.data)
-    if not cfg.resume or root is None:
-        return None
-    roots = input_roots(cfg, root)
-    if not all(r.is_dir() for r in roots):
+    if (found := lookup(cfg)) is None:
         return None
     try:
-        return continued_approach(tracking_uri(cfg), experiment_name(cfg), resume_key(cfg, roots))
+        return continued_approach(*found)
     except LookupError:
         return None
 
@@ -289,17 +296,9 @@ def already_finished(cfg: DictConfig, create: bool = True) -> tuple[str, str] | 
     digest cached by file sizes and times, and for a local sqlite store not even MLflow, so a
     repeated sweep costs little more than Hydra's start-up. `create=False` (a dry run) never
     creates the store or the experiment."""
-    from trip_exp.data import existing_root
-
-    if not cfg.resume:
+    if (found := lookup(cfg)) is None:
         return None
-    root = existing_root(cfg.data)
-    if root is None:
-        return None
-    roots = input_roots(cfg, root)
-    if not all(r.is_dir() for r in roots):
-        return None
-    uri, name, key = tracking_uri(cfg), experiment_name(cfg), resume_key(cfg, roots)
+    uri, name, key = found
     try:
         return finished_approach(uri, name, key)
     except LookupError:  # not a local sqlite store, or one this reader does not understand
