@@ -59,9 +59,9 @@ def main() -> None:
     w1 = evidence.draws(folds, args.resamples)
     w2 = evidence.draws(table2, args.resamples)
     for _ in range(TABLE1):
-        evidence.intervals(folds, w1)
+        evidence.cell_intervals(folds, w1)
     for _ in range(TABLE2):
-        evidence.intervals(table2, w2)
+        evidence.cell_intervals(table2, w2)
     fast = time.perf_counter() - start
     fast_values = evidence.points(folds, w1)
 

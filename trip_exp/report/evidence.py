@@ -25,7 +25,7 @@ import numpy as np
 
 from trip_exp.scoring.metrics import METRICS, THRESHOLDS, _ratio
 
-from . import intervals as maths  # the interval maths (`evidence.intervals`: a function)
+from . import intervals as maths  # the interval maths
 from .intervals import Estimate, stream_of  # noqa: F401
 from .verdicts import (  # noqa: F401  (the public API: the claims' verdicts live there)
     MARGIN,
@@ -315,8 +315,6 @@ def cell_intervals(
         for m in METRICS
     }
 
-
-intervals = cell_intervals  # the name the benchmarks and older callers use
 
 
 def evaluate_claims(
