@@ -41,10 +41,11 @@ stages:
           cache: false
   pretrain:
     cmd: >-
-      python -m trip_exp.pretraining -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
+      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
       tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - requirements.lock
+      - trip_exp/kernels.py
       - trip_exp/config
       - trip_exp/data
       - trip_exp/models
@@ -56,6 +57,7 @@ stages:
       - conf/optimiser/adam.yaml
     params:
       - profile
+      - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
       - launch  # its thread count changes the bits of the nets it trains
       - conf/profile/${profile}.yaml:  # what the pretraining reads, not the fine-tuning settings
           - profile
@@ -78,10 +80,11 @@ stages:
     # TripNet's AlexNet on the same rooms, the stand-in for the ImageNet net its prototype
     # started from; one job, so both cores.
     cmd: >-
-      python -m trip_exp.pretraining model=tripnet modality=rgb profile=${profile}
+      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining model=tripnet modality=rgb profile=${profile}
       out=data/pretrained/tripnet-rgb.pt tracking.experiment=dvc-pretrain-${profile} train.threads=2
     deps:
       - requirements.lock
+      - trip_exp/kernels.py
       - trip_exp/config
       - trip_exp/data
       - trip_exp/models
@@ -96,6 +99,7 @@ stages:
       - conf/optimiser/adam.yaml
     params:
       - profile
+      - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
       - conf/profile/${profile}.yaml:
           - profile
           - model.width
@@ -111,7 +115,7 @@ stages:
     foreach: ${table1}
     do:
       cmd: >-
-        python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
+        TRIP_EXP_KERNELS=${kernels} python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
         profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
         model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
@@ -122,6 +126,7 @@ stages:
         - data/pretrained/hha.pt
         - data/pretrained/d.pt
         - requirements.lock  # the same code on other library versions is another program
+        - trip_exp/kernels.py
         - trip_exp/config
         - trip_exp/data/__init__.py
         - trip_exp/data/layout.py
@@ -144,6 +149,7 @@ stages:
         - sweeps/grid_${key}.yaml
       params:
         - profile
+        - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
         - seeds
         - grid
         - weights
@@ -158,7 +164,7 @@ stages:
     foreach: ${combine}
     do:
       cmd: >-
-        python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
+        TRIP_EXP_KERNELS=${kernels} python -m trip_exp +sweep=grid_${key} modality=${item.modality} seed=${seeds}
         profile=${profile} grid=${grid} data.root=${data} data.hha_root=${hha}
         model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
         tracking.experiment=dvc-${profile} receipt=results/runs/${key}.json ${launch}
@@ -169,6 +175,7 @@ stages:
         - data/pretrained/hha.pt
         - data/pretrained/d.pt
         - requirements.lock  # the same code on other library versions is another program
+        - trip_exp/kernels.py
         - trip_exp/config
         - trip_exp/data/__init__.py
         - trip_exp/data/layout.py
@@ -195,6 +202,7 @@ stages:
         - results/runs/${item.sources}.json
       params:
         - profile
+        - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
         - seeds
         - grid
         - weights
@@ -207,7 +215,7 @@ stages:
     # Table II (sweeps/table2.yaml's split): TripNet from its own net, then the colour and HHA
     # FCNs; TripNet's seeds first, so the FCNs' short jobs fill the other core beside them.
     cmd: >-
-      python -m trip_exp -m +approach=${table2.approaches} folds=${table2.folds} seed=${seeds}
+      TRIP_EXP_KERNELS=${kernels} python -m trip_exp -m +approach=${table2.approaches} folds=${table2.folds} seed=${seeds}
       profile=${profile} data.root=${data} data.hha_root=${hha}
       model.init=weights model.weights.rgb=${weights.rgb} model.weights.hha=${weights.hha} model.weights.d=${weights.d}
       model.weights.tripnet=${weights.tripnet}
@@ -220,6 +228,7 @@ stages:
       - data/pretrained/d.pt
       - ${weights.tripnet}
       - requirements.lock  # the same code on other library versions is another program
+      - trip_exp/kernels.py
       - trip_exp/config
       - trip_exp/data/__init__.py
       - trip_exp/data/layout.py
@@ -245,6 +254,7 @@ stages:
       - conf/approach/tripnet.yaml
     params:
       - profile
+      - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
       - seeds
       - weights
       - launch  # its thread count changes the bits of the nets it trains
@@ -253,9 +263,12 @@ stages:
       - results/runs/table2.json:
           cache: false
   report:
-    cmd: python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
+    cmd: TRIP_EXP_KERNELS=${kernels} python -m trip_exp.report --experiment dvc-${profile} --receipts results/runs --out results
+    params:
+      - kernels  # the bootstrap's sums
     deps:
       - requirements.lock
+      - trip_exp/kernels.py
       - trip_exp/report  # tables, evidence, figures, the paper's values and claims
       - trip_exp/scoring  # the metrics
       - trip_exp/tracking/plots.py  # the curve figures

@@ -4,9 +4,13 @@ profile: cpu          # conf/profile/<profile>.yaml: smoke (minutes), cpu (lapto
 # Each approach is trained once per seed (initialisation of new layers, frame order, dropout,
 # validation split) on the same twin, folds and pretrained nets; the report pools the seeds.
 # A Hydra sweep list: "0" for a quick look, any number for more.
-seeds: 0,1,2
+seeds: 0,1,2,3,4
 data_seed: 0          # the synthetic twin (data stage)
 floor_limit_m: 1.9    # HHA_2: the floor at most this far below the camera (docs/facts.md §6)
+# The SIMD level of every library's kernels (trip_exp/kernels.py): avx2, which any x86-64 CPU
+# since 2013 runs with the same bits (Intel or AMD: MKL_CBWR pins MKL's code path too), or
+# native (each library at the CPU's widest: faster on AVX-512, other nets).
+kernels: avx2
 jobs: 2               # worker processes of the data and hha stages (not part of any result)
 # Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job
 # per approach), or `paper`: the paper's grid (docs/facts.md §5; the report keeps, per approach, the

@@ -9,6 +9,9 @@ gives the fast path's own count.
 
     python benchmarks/train.py                 # cpu profile (about 6 minutes on 2 cores)
     python benchmarks/train.py --paper         # and the paper profile (about 10 minutes more)
+    TRIP_EXP_KERNELS=native python benchmarks/train.py   # at the CPU's widest (native bf16)
+
+At the pipeline's pinned level (AVX2, trip_exp/kernels.py) unless TRIP_EXP_KERNELS says otherwise.
 
 Every figure runs `training.loop.train` / `training.stacked.train_stacked` themselves on
 frames of the profile's input size, in a fresh process each (so peak memory is its own).
@@ -26,6 +29,9 @@ import subprocess
 import sys
 import time
 
+import trip_exp  # noqa: F401  pins the kernels' SIMD level before torch loads (kernels.py)
+
+# isort: split
 import torch
 
 PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked

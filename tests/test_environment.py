@@ -12,15 +12,15 @@ from trip_exp.tools.check_results import environment_note
 from trip_exp.tracking import environment
 
 LOCK = PROJECT_ROOT / environment.LOCK_FILE
-TEST_LOCK = PROJECT_ROOT / "requirements-test.lock"  # tools that run no stage
+TOOLS_LOCK = PROJECT_ROOT / "requirements-tools.lock"  # tools that compute no number
 
 
 def test_every_locked_package_is_installed_at_its_locked_version():
-    """What `pip install --no-deps -r requirements.lock -r requirements-test.lock -e .` (README,
+    """What `pip install --no-deps -r requirements.lock -r requirements-tools.lock -e .` (README,
     .ci/run) gives."""
     pins = environment.locked_versions(LOCK)
     assert len(pins) > 100 and "torch" in pins and "numpy" in pins
-    pins |= environment.locked_versions(TEST_LOCK)
+    pins |= environment.locked_versions(TOOLS_LOCK)
     assert "pytest-xdist" in pins
     installed = environment.installed_versions(pins)
     wrong = {
@@ -35,7 +35,7 @@ def test_the_lock_satisfies_the_projects_requirements():
     import tomllib  # Python 3.11, the locked one
 
     project = tomllib.loads((PROJECT_ROOT / "pyproject.toml").read_text())["project"]
-    pins = environment.locked_versions(LOCK) | environment.locked_versions(TEST_LOCK)
+    pins = environment.locked_versions(LOCK) | environment.locked_versions(TOOLS_LOCK)
     for line in project["dependencies"] + project["optional-dependencies"]["dev"]:
         req = Requirement(line)
         name = req.name.lower().replace("_", "-")
@@ -80,9 +80,37 @@ def test_check_results_names_another_cpu_and_what_follows(monkeypatch):
     monkeypatch.delenv("ATEN_CPU_CAPABILITY", raising=False)
     assert environment.cpu_note(avx2) is None
     monkeypatch.setattr(environment, "cpu", lambda: {"model": "Xeon", "isa": "avx512+amx"})
-    assert "scripts/as_avx2.sh" in environment.cpu_note(avx2)
+    assert "TRIP_EXP_KERNELS=avx2" in environment.cpu_note(avx2)
     monkeypatch.setenv("ATEN_CPU_CAPABILITY", "avx2")
     assert "the same bits" in environment.cpu_note(avx2)
     monkeypatch.delenv("ATEN_CPU_CAPABILITY")
     monkeypatch.setattr(environment, "cpu", lambda: {"model": "Neoverse", "isa": "aarch64"})
     assert "cannot run" in environment.cpu_note(avx2)
+
+
+def test_the_runtime_lock_is_the_result_codes_closure_and_no_more():
+    """Every result stage depends on requirements.lock, so a tool's pin there (dvc, pytest,
+    ruff) would make the results stale: it holds exactly what pyproject's dependencies, less
+    dvc, need transitively; the tools' lock holds the rest."""
+    from importlib import metadata
+
+    import tomllib
+
+    project = tomllib.loads((PROJECT_ROOT / "pyproject.toml").read_text())["project"]
+    roots = [Requirement(d) for d in project["dependencies"] if Requirement(d).name != "dvc"]
+    need, stack = set(), list(roots)
+    while stack:
+        req = stack.pop()
+        name = req.name.lower().replace("_", "-").replace(".", "-")
+        if name in need:
+            continue
+        need.add(name)
+        for line in metadata.distribution(req.name).requires or []:
+            sub = Requirement(line)
+            extras = [""] + sorted(req.extras)
+            if sub.marker is None or any(sub.marker.evaluate({"extra": e}) for e in extras):
+                stack.append(sub)
+    runtime = set(environment.locked_versions(LOCK))
+    tools = set(environment.locked_versions(TOOLS_LOCK))
+    assert runtime == need, (sorted(runtime - need), sorted(need - runtime))
+    assert not runtime & tools and {"dvc", "pytest", "ruff"} <= tools

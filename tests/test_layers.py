@@ -18,7 +18,7 @@ PACKAGE = PROJECT_ROOT / "trip_exp"
 DOC = PROJECT_ROOT / "docs" / "architecture.md"
 # Lowest first. Result code is config..pipeline; tracking and above is plumbing.
 LAYERS = (
-    ("errors", "progress", "locking", "result_code"),  # leaves: import nothing of ours
+    ("errors", "progress", "locking", "result_code", "kernels", "__init__"),  # leaves
     ("config",),
     ("data",),
     ("models",),

@@ -54,7 +54,9 @@ print(json.dumps({
 
 def _environment(restrict: dict) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in AVX2 and k not in BASELINE}
-    return env | {"TRIP_EXP_NO_PROGRESS": "1"} | restrict
+    # native unless restricted here: trip_exp's own pin (trip_exp/kernels.py) would hide the
+    # widest kernels this test compares against
+    return env | {"TRIP_EXP_NO_PROGRESS": "1", "TRIP_EXP_KERNELS": "native"} | restrict
 
 
 def _render(out: Path, restrict: dict, jobs: int) -> dict:

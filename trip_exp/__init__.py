@@ -9,4 +9,10 @@ import os
 # network at run time anyway. Set before MLflow is imported; an explicit setting wins.
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
+# The kernels' SIMD level (trip_exp/kernels.py: AVX2 unless TRIP_EXP_KERNELS=native), pinned
+# here because numpy, OpenCV and torch read it when they load.
+from . import kernels  # noqa: E402
+
+kernels.pin()
+
 __version__ = "0.1.0"

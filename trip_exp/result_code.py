@@ -14,6 +14,7 @@ from __future__ import annotations
 # What every experiment runs, whatever its approach. Of `data/`, the reading of a data set
 # only: the twin and HHA are the data and hha stages' code, and reach an experiment as data.
 SHARED = (
+    "trip_exp/kernels.py",  # the SIMD level every library's kernels run at
     "trip_exp/config",
     "trip_exp/data/__init__.py",
     "trip_exp/data/layout.py",
@@ -29,6 +30,7 @@ SHARED = (
 # as files (data/pretrained/*.pt), so `pretraining/` is not theirs unless they make their
 # nets on demand (`model.init=twin`; the resume key then adds this).
 PRETRAIN = (
+    "trip_exp/kernels.py",
     "trip_exp/config",
     "trip_exp/data",
     "trip_exp/models",

@@ -5,7 +5,10 @@ defaults:
   - override /optimiser: adam
 profile:
   name: cpu
-  twin: {height: 270, width: 480, frames: [30, 32, 40, 16]}
+  # 236 frames: twice the first design's, which the power report (python -m trip_exp.report.power)
+  # found too few to resolve the claims (docs/evidence.md#the-design); each frame is its own
+  # random view of its floor, so the first 118 are the same bytes as before.
+  twin: {height: 270, width: 480, frames: [60, 64, 80, 32]}
   # The twin-pretrained nets (python -m trip_exp.pretraining), the stand-in for NYUDv2's.
   pretrain:
     seed: 0

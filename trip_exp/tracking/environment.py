@@ -71,10 +71,16 @@ def cpu() -> dict[str, str]:
 
 def kernel_level() -> str:
     """The instruction-set level this process's kernels run at: ATen's, which
-    `ATEN_CPU_CAPABILITY` caps (scripts/as_avx2.sh pins it with numpy's, oneDNN's and MKL's),
-    else the widest the CPU offers. A net trained at another level has other bits."""
+    `ATEN_CPU_CAPABILITY` caps (`trip_exp.kernels` pins it with numpy's, OpenCV's, oneDNN's,
+    MKL's and OpenBLAS's), else the widest the CPU offers. A net trained at another level has
+    other bits."""
     pinned = os.environ.get("ATEN_CPU_CAPABILITY", "").strip().lower()
     return pinned or cpu()["isa"].split("+")[0]
+
+
+def mkl_path() -> str:
+    """MKL's code path (`MKL_CBWR`; `auto`: MKL's own pick for this CPU and vendor)."""
+    return os.environ.get("MKL_CBWR", "").strip() or "auto"
 
 
 def system() -> dict[str, str]:
@@ -94,6 +100,7 @@ def describe(lock: Path) -> dict:
     return system() | {
         "cpu": cpu(),
         "kernels": kernel_level(),
+        "mkl_cbwr": mkl_path(),
         "packages": installed_versions(sorted(pins)),
     }
 
@@ -120,7 +127,7 @@ def write(path: Path, lock: Path) -> None:
 
 
 # The kernel levels this machine can run at, from the CPU's widest: a wider CPU can be pinned
-# to a narrower level (scripts/as_avx2.sh), never the other way.
+# to a narrower level (`TRIP_EXP_KERNELS`, trip_exp/kernels.py), never the other way.
 LEVELS = ("default", "avx2", "avx512")
 
 
@@ -139,10 +146,10 @@ def cpu_note(recorded: dict) -> str | None:
             return f"note: {here}; {then}: at the same kernel level ({wanted}), the same bits"
         return (
             f"note: {here}; {then}, kernels at {wanted}: run at that level "
-            f"(scripts/as_{wanted}.sh) for the same bits; at {level} other nets are trained, "
-            "with numbers expected inside the committed intervals"
+            f"(TRIP_EXP_KERNELS={wanted}, the default) for the same bits; at {level} other nets "
+            "are trained, with verdicts expected to hold (docs/reproducibility.md)"
         )
     return (
         f"note: {here}; {then}, kernels at {wanted}, which this machine cannot run: other nets "
-        "are trained, with numbers expected inside the committed intervals"
+        "are trained, with verdicts expected to hold (docs/reproducibility.md)"
     )

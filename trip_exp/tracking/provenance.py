@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.locking import cache_dir
 
-from .environment import cpu, kernel_level
+from .environment import cpu, kernel_level, mkl_path
 
 # Keys that say where or how a run is done, not what it computes: left out of the hash.
 UNHASHED = ("tracking", "resume", "dry_run", "receipt", "hydra", "grid", "grids")
@@ -112,13 +112,15 @@ def fold_hash(key: str, fold_name: str) -> str:
 
 def runtime(cfg: DictConfig) -> dict[str, str]:
     """What changes a net's bits beside its config, data, code and weights: the torch thread
-    count (a reduction's order), the kernels' instruction-set level, and the locked library
-    versions (`requirements.lock`'s digest). A run made under another of these is another run."""
+    count (a reduction's order), the kernels' instruction-set level and MKL's code path, and
+    the locked library versions (`requirements.lock`'s digest). A run made under another of
+    these is another run."""
     lock = PROJECT_ROOT / "requirements.lock"
     threads = cfg.train.get("threads") or os.cpu_count()  # torch's default: one per core
     return {
         "threads": str(threads),
         "kernels": kernel_level(),
+        "mkl_cbwr": mkl_path(),
         "lock": file_digest(lock) if lock.is_file() else "none",
     }
 
