@@ -280,6 +280,7 @@ stages:
       - trip_exp/tracking/provenance.py  # the params it compares
       - trip_exp/tracking/environment.py  # environment.json
       - results/runs  # every experiment stage's receipt: a new approach's stage joins by itself
+      - docs/timing.json  # the pipeline's measured time, quoted when it timed these runs
     outs:
       - results/table1.md:
           cache: false
@@ -296,6 +297,8 @@ stages:
       - results/claims.md:
           cache: false
       - results/claims.csv:
+          cache: false
+      - results/power.md:
           cache: false
       - results/per_seed.csv:
           cache: false

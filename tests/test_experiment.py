@@ -587,6 +587,29 @@ def test_a_sweep_whose_jobs_all_reported_but_that_waits_says_why(tmp_path, capsy
     assert not SweepProgress(tmp_path, 2, STATUS_FILE).ended_with_stops()
 
 
+def test_the_sweeps_line_waits_for_a_jobs_block_to_end(tmp_path, capsys):
+    """A job prints its result block under the sweep's console lock (another process in a
+    real sweep, a thread here), and the sweep's own progress line waits for it."""
+    import json
+
+    from trip_exp.app.callbacks import STATUS_FILE
+    from trip_exp.progress import SweepProgress, console_lock
+
+    (tmp_path / "0").mkdir()
+    (tmp_path / "0" / STATUS_FILE).write_text(json.dumps({"status": "FINISHED"}))
+    progress = SweepProgress(tmp_path, 2, STATUS_FILE, every=0.02)
+    with console_lock(tmp_path):
+        progress.start()
+        print("block line 1", file=sys.stderr, flush=True)
+        time.sleep(0.3)  # the sweep's line is due several times over meanwhile
+        print("block line 2", file=sys.stderr, flush=True)
+    time.sleep(0.2)
+    progress.stop()
+    progress.join(2)
+    err = capsys.readouterr().err.splitlines()
+    assert err[:2] == ["block line 1", "block line 2"] and err[2].startswith("sweep: 1/2")
+
+
 @pytest.mark.slow
 def test_a_job_piped_to_a_file_shows_progress_every_30_s(tmp_path, cache):
     """No terminal: bars become plain lines every 15 s, folds print their job ETA."""

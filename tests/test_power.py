@@ -12,7 +12,7 @@ import pytest
 import sim
 from threadpoolctl import threadpool_limits
 
-from trip_exp.report import evidence, power
+from trip_exp.report import design, evidence, power
 from trip_exp.report.tables import paper_rows
 from trip_exp.report.verdicts import mdd_at
 from trip_exp.scoring.metrics import METRICS
@@ -44,7 +44,7 @@ def judged():
 
 def test_every_claim_has_a_row_and_wins_has_no_power(judged):
     verdicts, frames = judged
-    rows = power.power_rows(verdicts, frames, evidence.CLUSTER)
+    rows = design.power_rows(verdicts, frames, evidence.CLUSTER)
     assert [r["id"] for r in rows] == [v.claim["id"] for v in verdicts]
     for r, v in zip(rows, verdicts, strict=True):
         assert r["seeds"] == 3 and r["frames"] == frames[v.claim["table"]]
@@ -60,7 +60,7 @@ def test_the_seed_counts_are_the_fewest_that_reach_80_percent(judged):
     """A count n for a frame multiple f: mdd_at(n, f) <= the paper's difference, and n - 1
     seeds (when >= 3) do not reach it; None: not even 20."""
     verdicts, frames = judged
-    for v, r in zip(verdicts, power.power_rows(verdicts, frames), strict=True):
+    for v, r in zip(verdicts, design.power_rows(verdicts, frames), strict=True):
         if "for_paper" not in r or r["kind"] == "approx":
             continue
         for f, n in r["for_paper"].items():
@@ -80,14 +80,14 @@ def test_the_predicted_mdd_shrinks_with_seeds_and_frames(judged):
     for v in verdicts:
         if v.se is None:
             continue
-        e = power.estimate_of(v)
-        for f in power.FRAME_FACTORS:
-            by_seeds = [mdd_at(v, n, f) for n in power.SEEDS]
+        e = design.estimate_of(v)
+        for f in design.FRAME_FACTORS:
+            by_seeds = [mdd_at(v, n, f) for n in design.SEEDS]
             assert all(a > b for a, b in pairs(by_seeds)), (v.claim["id"], f)
-        for n in power.SEEDS:
-            assert all(a > b for a, b in pairs([e.scaled(n, f).se for f in power.FRAME_FACTORS]))
+        for n in design.SEEDS:
+            assert all(a > b for a, b in pairs([e.scaled(n, f).se for f in design.FRAME_FACTORS]))
             if n >= 5:
-                by_frames = [mdd_at(v, n, f) for f in power.FRAME_FACTORS]
+                by_frames = [mdd_at(v, n, f) for f in design.FRAME_FACTORS]
                 assert all(a > b for a, b in pairs(by_frames)), (v.claim["id"], n)
 
 
@@ -112,7 +112,7 @@ def test_the_prediction_matches_a_larger_simulated_design():
 
     rng = np.random.default_rng(7)
     predicted = np.mean(
-        [power.estimate_of(v).scaled(6, 2).se ** 2 for v in judge(setting, 3, 30, rng)]
+        [design.estimate_of(v).scaled(6, 2).se ** 2 for v in judge(setting, 3, 30, rng)]
     )
     big = list(judge(setting.with_frames(2), 6, 30, rng))
     measured = np.mean([v.se**2 for v in big])

@@ -455,7 +455,9 @@ def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
     assert pages[0] == pages[1]
     html = pages[0].decode()
     ids = re.findall(r'<h2 id="([a-z]+)">', html)
-    assert ids == ["summary", "tables", "figures", "folds", "training", "protocol", "provenance"]
+    assert ids == [
+        "summary", "tables", "figures", "folds", "training", "power", "protocol", "provenance"
+    ]
     assert html.index('id="verdicts"') < html.index('id="fig-claims"') < html.index('id="tables"')
     sources = re.findall(r'<img[^>]* src="([^"]+)"', html)
     assert len(sources) >= 5 and all(s.startswith("data:image/png;base64,") for s in sources)
@@ -529,11 +531,17 @@ def test_the_protocol_gives_each_approach_its_own_rate_and_nets():
         ]
         return line
 
-    for row, lr in zip(rows, ("0.0001", "0.001", "0.001", "0.0001"), strict=True):
+    # the paper's: each row's final run (docs/facts.md section 5), not the paper profile's
+    # grid value at our chosen point; unstated for mid RGB-HHA (the grid) and for TripNet
+    papers = ("1e-10 (the authors' final run)", "1e-10 or 1e-12 (grid; the final run's not stated)",
+              "1e-11 (the authors' final run)", None)  # fmt: skip
+    for row, lr, theirs in zip(rows, ("0.0001", "0.001", "0.001", "0.0001"), papers, strict=True):
         line = line_of("Optimiser, base rate", row.title)
         assert line["ours"] == f"adam, lr {lr}"  # its own, not the first row's
         _, paper = paper_config(*(row.run.data.tags[g] for g in GROUPS))
-        assert line["paper"] == f"{paper['optimiser.name']}, lr {paper['optimiser.lr']}"
+        name = paper["optimiser.name"]
+        want = f"{name}, lr not stated" if theirs is None else f"{name}, lr {theirs}"
+        assert line["paper"] == want
     same = [line for line in lines if line["label"] == "Iterations per fold"]
     assert [(x["paper"], x["ours"]) for x in same] == [("5000", "6")]  # one line for all
     assert line_of("Starting nets", "TripNet RGB")["ours"] == "tripnet: t.pt"

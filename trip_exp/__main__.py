@@ -28,22 +28,26 @@ from .scoring.metrics import METRICS
 
 
 def show_result(cfg: DictConfig, outcome, uri: str) -> None:
+    from .progress import print_block
     from .tracking.store import browse_lines, experiment_name
 
     if outcome.status == "SKIPPED":
         return
     # The names MLflow shows; MLflow holds fractions, the table percent (like the paper's).
-    print(f"\n{'% (fold: its max-F1 point)':<30}" + "".join(f"{n:>13}" for n in METRICS))
+    lines = ["", f"{'% (fold: its max-F1 point)':<30}" + "".join(f"{n:>13}" for n in METRICS)]
     # Not the mean of the rows above: the folds' curves are averaged at every threshold and
     # the one threshold with the highest mean F1 is shown (Table I's definition).
     rows = [*outcome.folds, ("fold-averaged curve, max F1", outcome.points["max_f1"])]
     if outcome.trivial:
         rows.append(("everything-is-trip predictor", outcome.trivial))
     for fold, p in rows:
-        print(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
-    print(f"\nrun {outcome.run_id} in experiment {experiment_name(cfg)}")
-    if HydraConfig.get().mode != RunMode.MULTIRUN:  # a sweep says how to browse once, at its end
-        print("\n".join(browse_lines(uri, outcome.experiment_id)))
+        lines.append(f"{fold:<30}" + "".join(f"{100 * p[m]:>13.1f}" for m in METRICS))
+    lines += ["", f"run {outcome.run_id} in experiment {experiment_name(cfg)}"]
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN:  # a sweep says how to browse once, at its end
+        print("\n".join(lines + browse_lines(uri, outcome.experiment_id)))
+        return
+    print_block("\n".join(lines), Path(hc.sweep.dir))  # never split by the sweep's own line
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from .locking import named_lock
+
 
 class _Bar(tqdm):
     def set_postfix(self, ordered_dict=None, refresh=True, **kwargs):
@@ -86,6 +88,25 @@ STALL_HINT = (
 )
 
 
+def console_lock(sweep_dir: Path):
+    """Held while a sweep's job prints its result block and while the sweep prints its own
+    line, so that line never lands inside a block (the jobs are other processes)."""
+    import hashlib
+
+    digest = hashlib.sha256(str(Path(sweep_dir).resolve()).encode()).hexdigest()[:16]
+    return named_lock(f"console-{digest}")
+
+
+def print_block(text: str, sweep_dir: Path | None = None, file=None) -> None:
+    """`text` in one write; in a sweep, under its `console_lock`."""
+    stream = file or sys.stdout
+    if sweep_dir is None:
+        print(text, file=stream, flush=True)
+        return
+    with console_lock(sweep_dir):
+        print(text, file=stream, flush=True)
+
+
 class SweepProgress(threading.Thread):
     """Prints `sweep: k/N jobs done (...), ETA ...` every `every` seconds from the status
     files the jobs write into the sweep folder, until stopped."""
@@ -98,8 +119,7 @@ class SweepProgress(threading.Thread):
     def run(self) -> None:
         hinted, stalled = False, 0
         while not self.done.wait(self.every):
-            line = self.line()
-            print(line, file=sys.stderr, flush=True)
+            print_block(self.line(), self.sweep_dir, sys.stderr)
             # Every job reported, some stopped, and the launcher still waits: on a Slurm
             # without accounting (`sacct`) submitit never learns that a cancelled job ended.
             stalled = stalled + 1 if self.ended_with_stops() else 0

@@ -33,6 +33,7 @@ from trip_exp.scoring.metrics import METRICS, in_percent
 from trip_exp.tracking import environment
 from trip_exp.tracking.provenance import git_state
 
+from . import design
 from .figures import evidence_figures, figures, training_figures
 from .html import render
 from .logged import log_report_run
@@ -124,16 +125,19 @@ def load_folds(client, run, tmp: Path):
 
 
 def add_evidence(client, rows: list[Row], tmp: Path, resamples: int | None = None):
-    """Intervals on every row with per-frame statistics; the claims' verdicts, and the
-    tables' values (table -> `evidence.TableValues`). `resamples`: the frames' resamples a
-    block (default `evidence.RESAMPLES`)."""
+    """Intervals on every row with per-frame statistics; the claims' verdicts, the
+    tables' values (table -> `evidence.TableValues`) and each claim's power row
+    (`design.power_row`). `resamples`: the frames' resamples a block (default
+    `evidence.RESAMPLES`)."""
     from . import evidence
 
     resamples = resamples or evidence.RESAMPLES
     stats, values = add_intervals(client, rows, tmp, resamples, evidence.MC_TARGET)
     paper = {t: {r.key: r.paper for r in rows if r.table == t} for t in ("I", "II")}
     claims = evidence.load_claims()
-    return evidence.evaluate_claims(claims, paper, stats, resamples, values=values), values
+    verdicts = evidence.evaluate_claims(claims, paper, stats, resamples, values=values)
+    powers = design.power_rows(verdicts, design.test_frames(stats), evidence.CLUSTER)
+    return verdicts, values, powers
 
 
 def add_intervals(
@@ -187,11 +191,12 @@ def write_report(
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".report-") as tmp_name:
         tmp = Path(tmp_name)
         (tmp / "curves").mkdir()
-        verdicts, values = add_evidence(client, rows, tmp / "download", resamples)
+        verdicts, values, powers = add_evidence(client, rows, tmp / "download", resamples)
         if idle := not_learned(rows):
             print(f"warning: not clearly above the trivial predictor: {', '.join(idle)}")
         (tmp / "claims.md").write_text(claims_md(verdicts))
         (tmp / "claims.csv").write_text(claims_csv(verdicts))
+        (tmp / "power.md").write_text(design.markdown(powers))
         (tmp / "per_seed.csv").write_text(per_seed_csv(rows, values))
         environment.write(tmp / "environment.json", PROJECT_ROOT / environment.LOCK_FILE)
         note = seeds_note(rows)
@@ -201,7 +206,9 @@ def write_report(
         made = figures(curves, rows, tmp) + evidence_figures(verdicts, rows, tmp)
         made += training_figures(client, rows, tmp)
         env = json.loads((tmp / "environment.json").read_text())
-        render(tmp, rows, verdicts, experiment, uri, env, git_state(), note.replace("**", ""))
+        shipped = out.resolve() == PROJECT_ROOT / "results"  # its store ships as results/mlflow
+        page = (experiment, uri, env, git_state(), note.replace("**", ""), shipped)
+        render(tmp, rows, verdicts, powers, *page)
         for r in rows:  # the figures also go to the runs they show
             if r.run is not None and r.table == "I":
                 for path in made:

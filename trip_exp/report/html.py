@@ -7,7 +7,9 @@ bytes (no clock in it)."""
 from __future__ import annotations
 
 import base64
+import csv
 import functools
+import json
 import math
 import re
 from pathlib import Path
@@ -17,6 +19,8 @@ import numpy as np
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.scoring.metrics import METRICS
 
+from .design import HEADER as POWER_HEADER
+from .design import cells as power_cells_of
 from .tables import HEADERS, Row, best_values, logged, trivial_values
 from .text import INTERVAL_SENTENCE, claim_cells, claims_intro, comparison, seed_counts
 
@@ -32,13 +36,14 @@ FIGURES = {
 # The protocol rows: what a reader compares, as the config keys a run logs (no keys: a row
 # of its own making, `row_settings`). The paper's column is the `paper` profile, which encodes
 # the paper's setting (docs/facts.md), composed for each approach.
+RATE = "Optimiser, base rate"
 PROTOCOL = (  # label, the params shown, how several are joined, whether only training has it
     ("Data", ("data.name",), "", False),
     ("Input size (h x w)", ("data.input.height", "data.input.width"), " x ", False),
     ("Net width (1 = VGG16)", ("model.width",), "", False),
     ("Streams start from", ("model.init",), "", True),
     ("Starting nets", (), "", True),
-    ("Optimiser, base rate", ("optimiser.name", "optimiser.lr"), ", lr ", True),
+    (RATE, ("optimiser.name", "optimiser.lr"), ", lr ", True),
     ("Iterations per fold", ("train.iterations",), "", True),
     ("Validation every", ("train.val_every",), "", True),
     ("Folds", ("folds.name",), "", False),
@@ -48,6 +53,8 @@ PAPER_SETTING = ("profile=paper", "grid=paper", "data=trip_dataset", "data.root=
 PAPER_SETTING += ("model.weights.rgb=nyud-fcn32s-color.caffemodel",)
 PAPER_SETTING += ("model.weights.hha=nyud-fcn32s-hha.caffemodel",)
 COMBINES = "– (trains nothing: combines other rows' nets)"
+PAPER_RATES = Path(__file__).with_name("paper_rates.csv")
+TIMING_RECORD = PROJECT_ROOT / "docs" / "timing.json"  # written by trip_exp.tools.timing
 GROUPS = ("fusion", "modality", "model", "folds")  # the run's tags that choose its approach
 
 
@@ -102,6 +109,11 @@ def verdict_rows(verdicts) -> list[dict]:
             }
         )
     return out
+
+
+def power_cells(row: dict) -> dict:
+    """One claim's power row as the page shows it: its cells and its note."""
+    return {"cells": power_cells_of(row), "note": row["note"]}
 
 
 def floor_order(name: str) -> tuple:
@@ -181,9 +193,29 @@ def row_settings(row: Row) -> dict[str, tuple[str, str]]:
             mine = {joiner.join(setting_of(x.data.params, k) for k in keys) for x in runs}
             out[label] = (joiner.join(setting_of(paper, k) for k in keys), " | ".join(sorted(mine)))
     # A combining approach has no training settings of its own: said once, as its nets.
+    if RATE in out:
+        out[RATE] = (paper_rate(setting_of(paper, "optimiser.name"), row), out[RATE][1])
     out["Starting nets"] = (paper_nets(cfg, row), our_nets(runs)) if trains else (COMBINES,) * 2
     out["Grid"] = grid_texts(row)
     return out
+
+
+@functools.cache
+def paper_rates() -> dict[tuple[str, str], str]:
+    """(fusion, modality) -> the base rate of the authors' final run ("" where not stated)."""
+    lines = [x for x in PAPER_RATES.read_text().splitlines() if x and not x.startswith("#")]
+    return {(r["fusion"], r["modality"]): r["lr"] for r in csv.DictReader(lines)}
+
+
+def paper_rate(optimiser: str, row: Row) -> str:
+    """The paper's rate for a row: its final run's (not the paper profile's grid value at our
+    chosen point: the paper chose its own point per approach)."""
+    rate = paper_rates().get((row.fusion, row.modality))
+    if rate is None:
+        return f"{optimiser}, lr not stated"
+    if not rate:
+        return f"{optimiser}, lr 1e-10 or 1e-12 (grid; the final run's not stated)"
+    return f"{optimiser}, lr {rate} (the authors' final run)"
 
 
 @functools.cache
@@ -263,7 +295,11 @@ def starting_nets(runs) -> list[tuple[str, str]]:
     return sorted(nets)
 
 
-def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
+def provenance(
+    rows: list[Row], uri: str, environment: dict, git: dict, shipped: bool = False
+) -> dict:
+    """Where the rows' runs, code, data and nets come from. `shipped`: the page is the
+    committed `results/` one, whose store ships as `results/mlflow` (`tools.store pack`)."""
     runs = pooled_runs(rows)
     tags = runs[0].data.tags if runs else {}
     weights = starting_nets(runs)
@@ -284,6 +320,7 @@ def provenance(rows: list[Row], uri: str, environment: dict, git: dict) -> dict:
             if k in ("torch", "numpy", "mlflow", "hydra-core", "opencv-python-headless", "dvc")
         },
         "uri": uri if link is None else link,
+        "shipped": shipped,
         "runs": [
             {
                 "row": r.title,
@@ -309,8 +346,8 @@ def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
     tags = runs[0].data.tags if runs else {}
     starts = [x.info.start_time for x in runs if x.info.start_time]
     ends = [x.info.end_time for x in runs if x.info.end_time]
-    compute = sum((x.info.end_time or 0) - (x.info.start_time or 0) for x in runs) / 1000
     params = runs[0].data.params if runs else {}
+    commits = {x.data.tags.get("mlflow.source.git.commit", "") for x in runs}
     return {
         "experiment": experiment,
         "profile": tags.get("profile", "?"),
@@ -320,10 +357,28 @@ def summary(rows: list[Row], experiment: str, environment: dict) -> dict:
         "grid": grid_named(rows, params.get("grid", "?")),
         "cpu": environment.get("cpu", {}).get("model", "?"),
         "isa": environment.get("cpu", {}).get("isa", "?"),
+        "kernels": kernel_text(environment),
         "span_min": (max(ends) - min(starts)) / 60000 if starts and ends else None,
-        "compute_min": compute / 60,
+        "timing": pipeline_timing(commits),
         "runs": len(runs),
     }
+
+
+def kernel_text(environment: dict) -> str:
+    """The kernels' SIMD level and MKL's code path the report ran at (environment.json)."""
+    level, mkl = environment.get("kernels", "?"), environment.get("mkl_cbwr", "?")
+    return f"kernels at {level}, MKL path {mkl}"
+
+
+def pipeline_timing(commits: set[str]) -> dict | None:
+    """The measured record of the pipeline (`docs/timing.json`, `python -m trip_exp.tools.timing`)
+    when it timed the commit these runs were made at: the one figure the README, `--help` and
+    this page give; None for other runs (their own span is shown instead)."""
+    if not TIMING_RECORD.is_file():
+        return None
+    record = json.loads(TIMING_RECORD.read_text())
+    made = str(record.get("commit", "")) or "-"
+    return record if any(c.startswith(made) for c in commits) else None
 
 
 def grid_named(rows: list[Row], grid: str) -> str:
@@ -333,7 +388,8 @@ def grid_named(rows: list[Row], grid: str) -> str:
 
 
 def render(
-    out: Path, rows, verdicts, experiment: str, uri: str, environment: dict, git: dict, note: str
+    out: Path, rows, verdicts, powers, experiment: str, uri: str, environment: dict, git: dict,
+    note: str, shipped: bool = False,
 ):
     """Write out/report.html from the figures already in `out` and the rows."""
     import jinja2
@@ -352,7 +408,8 @@ def render(
         table2=table([r for r in rows if r.table == "II"]),
         folds=per_fold([r for r in rows if r.table == "I"]),
         protocol=protocol(rows),
-        provenance=provenance(rows, uri, environment, git),
+        provenance=provenance(rows, uri, environment, git, shipped),
+        power={"header": POWER_HEADER, "rows": [power_cells(r) for r in powers]},
         figures=figures,
     )
     (out / "report.html").write_text(page)
