@@ -27,7 +27,10 @@ def probe(level: str | None, before: str = "", **extra) -> dict:
     env |= extra | ({kernels.VARIABLE: level} if level else {})
     out = subprocess.run(
         [sys.executable, "-c", PROBE.format(before=before)],
-        env=env, capture_output=True, text=True, check=True,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 

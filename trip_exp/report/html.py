@@ -388,8 +388,16 @@ def grid_named(rows: list[Row], grid: str) -> str:
 
 
 def render(
-    out: Path, rows, verdicts, powers, experiment: str, uri: str, environment: dict, git: dict,
-    note: str, shipped: bool = False,
+    out: Path,
+    rows,
+    verdicts,
+    powers,
+    experiment: str,
+    uri: str,
+    environment: dict,
+    git: dict,
+    note: str,
+    shipped: bool = False,
 ):
     """Write out/report.html from the figures already in `out` and the rows."""
     import jinja2

@@ -2,21 +2,76 @@
 `results/` and a rerun's with other rounding (docs/evidence.md, "Robustness").
 
 Prints, as Markdown: each approach's F1 in both with the difference, each claim's verdict in
-both, and the verdict test of "Verdicts that survive a rerun": how many verdicts are identical
-and whether any claim moved between supported and contradicted. Exit 0, or 2 naming a folder
-that has no `metrics.json` or `claims.csv`.
+both, and the tests of a rerun (docs/reproducibility.md):
+- bit for bit: every file of A that B has, byte for byte once MLflow run ids are masked
+  (report.html, which names commits, stores and dates, left out), and the pretrained nets'
+  digests in the `dvc.lock` beside each folder;
+- by design: how many verdicts are identical, whether any claim moved between two decisive
+  verdicts (supported, contradicted, equivalent), and how many of B's cell means lie inside
+  A's 95 % intervals.
+Exit 0, or 2 naming a folder that has no `metrics.json` or `claims.csv`.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import re
 import sys
+from itertools import permutations
 from pathlib import Path
+
+import yaml
 
 from trip_exp.errors import USER_EXIT, UserError
 
-OPPOSITE = {("supported", "contradicted"), ("contradicted", "supported")}
+DECISIVE = ("supported", "contradicted", "equivalent")
+OPPOSITE = set(permutations(DECISIVE, 2))
+RUN_ID = re.compile(rb"\b[0-9a-f]{32}\b")
+NOT_COMPARED = {"report.html"}  # names the commit, the store and the day it was made
+
+
+def differing_files(a: Path, b: Path) -> tuple[list[str], int]:
+    """Files of A that B has and that differ once run ids are masked; and how many compared."""
+    differ, compared = [], 0
+    for path in sorted(p for p in a.rglob("*") if p.is_file() and p.name not in NOT_COMPARED):
+        other = b / path.relative_to(a)
+        if not other.is_file():
+            continue
+        compared += 1
+        if RUN_ID.sub(b"<run>", path.read_bytes()) != RUN_ID.sub(b"<run>", other.read_bytes()):
+            differ.append(str(path.relative_to(a)))
+    return differ, compared
+
+
+def net_digests(results: Path) -> dict[str, str]:
+    """The pretrained nets' md5s in the dvc.lock beside a results folder ({} without one)."""
+    lock = results.parent / "dvc.lock"
+    if not lock.is_file():
+        return {}
+    stages = yaml.safe_load(lock.read_text()).get("stages", {})
+    return {
+        out["path"]: out["md5"]
+        for stage in stages.values()
+        for out in stage.get("outs", [])
+        if str(out.get("path", "")).endswith(".pt")
+    }
+
+
+def inside_intervals(a: Path, b: Path) -> tuple[int, int]:
+    """How many of B's cell means lie inside A's 95 % intervals, of the cells both have."""
+    ta, tb = (json.loads((x / "metrics.json").read_text()) for x in (a, b))
+    inside = total = 0
+    for table in ("table1", "table2"):
+        for name, row in ta.get(table, {}).items():
+            other = tb.get(table, {}).get(name, {})
+            for key in row:
+                low, high = row.get(f"{key}_ci95_low"), row.get(f"{key}_ci95_high")
+                if low is None or high is None or other.get(key) is None:
+                    continue
+                total += 1
+                inside += low <= other[key] <= high
+    return inside, total
 
 
 def read(folder: Path) -> tuple[dict, dict]:
@@ -63,14 +118,29 @@ def compare(a: Path, b: Path) -> tuple[str, dict]:
         if (va, vb) in OPPOSITE:
             opposite.append(claim)
         lines.append(f"| {claim} | {verdict(claims_a[claim])} | {verdict(claims_b[claim])} |")
-    summary = {"identical": same, "judged": len(shared), "opposite": opposite, "f1_moves": moves}
+    differ, compared = differing_files(a, b)
+    nets_a, nets_b = net_digests(a), net_digests(b)
+    nets_differ = sorted(k for k in nets_a if k in nets_b and nets_a[k] != nets_b[k])
+    inside, cells = inside_intervals(a, b)
+    summary = {
+        "identical": same, "judged": len(shared), "opposite": opposite, "f1_moves": moves,
+        "files_differ": differ, "files_compared": compared, "nets_differ": nets_differ,
+        "nets_compared": len(set(nets_a) & set(nets_b)), "inside": inside, "cells": cells,
+    }  # fmt: skip
     spread = f"{min(moves):+.1f} to {max(moves):+.1f}" if moves else "none compared"
     mean_abs = sum(abs(m) for m in moves) / len(moves) if moves else 0.0
+    bits = "bit for bit" if not differ and not nets_differ else "not bit for bit"
     lines += [
         "",
         f"F1 moved {spread} points (mean absolute {mean_abs:.1f}); {same} of {len(shared)} "
-        f"verdicts identical; between supported and contradicted: "
-        + (", ".join(opposite) if opposite else "none"),
+        f"verdicts identical; between decisive verdicts: "
+        + (", ".join(opposite) if opposite else "none")
+        + f"; {inside} of {cells} cell means of B inside A's 95 % intervals.",
+        f"{bits}: {compared - len(differ)} of {compared} files identical but run ids"
+        + (f" (differ: {', '.join(differ)})" if differ else "")
+        + f"; {summary['nets_compared'] - len(nets_differ)} of {summary['nets_compared']} "
+        "pretrained nets identical (dvc.lock)"
+        + (f" (differ: {', '.join(nets_differ)})" if nets_differ else ""),
     ]
     return "\n".join(lines) + "\n", summary
 
