@@ -744,3 +744,12 @@ def test_the_html_protocol_shows_each_approachs_rate_from_a_store(tmp_path):
         r"<td>Optimiser, base rate: ([^<]+)</td><td>[^<]*</td><td><b>([^<]+)</b>", html
     )
     assert dict(mine) == {"None HHA": "adam, lr 0.0001", "Mid RGB-HHA": "adam, lr 0.001"}
+
+
+def test_a_spread_that_rounds_to_nothing_keeps_two_decimals():
+    """Table II's HHA row: F1 50.98, 51.05, 50.96 over seeds (sd 0.05) while its precision
+    moves by 1.6; "± 0.0" would say the seeds agree exactly."""
+    from trip_exp.report.tables import sd_text
+
+    assert sd_text(0.0496) == "0.05" and sd_text(0.0) == "0.00"
+    assert sd_text(0.05) == "0.1" and sd_text(1.63) == "1.6"

@@ -21,7 +21,7 @@ from trip_exp.scoring.metrics import METRICS
 
 from .design import HEADER as POWER_HEADER
 from .design import cells as power_cells_of
-from .tables import HEADERS, Row, best_values, logged, trivial_values
+from .tables import HEADERS, Row, best_values, logged, sd_text, trivial_values
 from .text import INTERVAL_SENTENCE, claim_cells, claims_intro, comparison, seed_counts
 
 TEMPLATE = Path(__file__).with_name("report.html.j2")
@@ -73,7 +73,7 @@ def cell(row: Row, m: str, best: dict) -> dict:
         "ours": None if ours is None else f"{ours:.1f}",
         # bold means what it means in table1.md: the best of ours in the column (paper's rows)
         "best": ours is not None and row.reported and round(ours, 1) == round(best[m], 1),
-        "sd": None if row.spread(m) is None else f"{row.spread(m):.1f}",
+        "sd": None if row.spread(m) is None else sd_text(row.spread(m)),
         "ci": None if row.ci is None else f"[{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]",
         "paper": f"{row.paper[m]:.1f}" if row.has_paper() else "–",
         "diff": f"{ours - row.paper[m]:+.1f}" if ours is not None and row.has_paper() else "",

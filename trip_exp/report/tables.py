@@ -269,6 +269,13 @@ def best_values(rows: list[Row]) -> dict[str, float]:
     return best
 
 
+def sd_text(sd: float) -> str:
+    """The seeds' sd to one decimal, or two where one would read 0.0: seeds can agree on an
+    F1 to a few hundredths while trading precision against recall (the max-F1 point slides
+    along a flat ridge of the curve), and "± 0.0" would read as no spread at all."""
+    return f"{sd:.2f}" if round(sd, 1) == 0 else f"{sd:.1f}"
+
+
 def cell_md(row: Row, m: str, best: dict) -> str:
     ours = row.ours(m)
     if ours is None:
@@ -277,7 +284,7 @@ def cell_md(row: Row, m: str, best: dict) -> str:
     if row.reported and round(ours, 1) == round(best[m], 1):
         text = f"**{text}**"
     if row.spread(m) is not None:
-        text += f" ± {row.spread(m):.1f}"
+        text += f" ± {sd_text(row.spread(m))}"
     if row.ci is not None:
         text += f" [{row.ci[m][0]:.1f}, {row.ci[m][1]:.1f}]"
     if not row.has_paper():
