@@ -6,4 +6,4 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      seed: 0,1,2
+      seed: 0,1,2,3,4

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from trip_exp.config import CONF_DIR, PROJECT_ROOT
-from trip_exp.tools.timing import duration, load, wall_seconds
+from trip_exp.tools.timing import duration, load, params, seed_count, wall_seconds
 
 
 def test_the_readme_and_help_quote_the_timing_record():
@@ -12,8 +12,10 @@ def test_the_readme_and_help_quote_the_timing_record():
     assert record["duration"] == duration(record["seconds"])
     readme = " ".join((PROJECT_ROOT / "README.md").read_text().split())
     help_text = " ".join((CONF_DIR / "hydra" / "help" / "trip_exp.yaml").read_text().split())
-    assert f"3 seeds in {record['duration']} (`docs/timing.json`" in readme
-    assert f"at 3 seeds in {record['duration']} on a {record['cores']}-core CPU" in help_text
+    seeds = record["seeds"]
+    assert seeds == seed_count(params()["seeds"])  # the record timed the committed design
+    assert f"{seeds} seeds in {record['duration']} (`docs/timing.json`" in readme
+    assert f"at {seeds} seeds in {record['duration']} on a {record['cores']}-core CPU" in help_text
     for text in (readme, help_text):  # no other figure for the same pipeline
         assert "about 64 min" not in text and "59 min 57 s" not in text
 
@@ -22,3 +24,4 @@ def test_the_record_reads_time_v():
     assert wall_seconds("\tElapsed (wall clock) time (h:mm:ss or m:ss): 51:46.74\n") == 3106.74
     assert wall_seconds("Elapsed (wall clock) time (h:mm:ss or m:ss): 1:02:03\n") == 3723
     assert duration(3106.74) == "51 min 47 s"
+    assert seed_count("0,1,2,3,4") == 5 and seed_count(7) == 1 and seed_count(None) is None

@@ -39,6 +39,24 @@ def wall_seconds(log: str) -> float:
     return sum(p * 60**i for i, p in enumerate(reversed(parts)))
 
 
+def params() -> dict:
+    """`params.yaml`, what the timed `dvc repro` ran with ({} when it cannot be read)."""
+    import yaml
+
+    try:
+        loaded = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    return loaded if isinstance(loaded, dict) else {}
+
+
+def seed_count(seeds) -> int | None:
+    """How many seeds a Hydra sweep list (`0,1,2,3,4`) or a single seed names."""
+    if seeds is None:
+        return None
+    return len([s for s in str(seeds).split(",") if s.strip()])
+
+
 def load(path: Path = RECORD) -> dict:
     return json.loads(Path(path).read_text())
 
@@ -53,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command", required=True, help="what was timed")
     parser.add_argument("--commit", required=True, help="the commit the clone was at")
     parser.add_argument("--note", default="", help="what ran beside it, how the clone was made")
-    parser.add_argument("--kernels", default=None, help="the level it ran at (as_avx2.sh: avx2)")
+    parser.add_argument(
+        "--kernels", default=None, help="the level it ran at (default: params.yaml's kernels)"
+    )
     args = parser.parse_args(argv)
     try:
         seconds = wall_seconds(args.time_log.read_text())
@@ -67,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         "duration": duration(seconds),
         "cpu": machine["model"],
         "isa": machine["isa"],
-        "kernels": args.kernels or kernel_level(),
+        "kernels": args.kernels or params().get("kernels") or kernel_level(),
+        "seeds": seed_count(params().get("seeds")),
         "cores": os.cpu_count(),
         "date": datetime.date.today().isoformat(),
         "commit": args.commit,
