@@ -456,7 +456,14 @@ def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
     html = pages[0].decode()
     ids = re.findall(r'<h2 id="([a-z]+)">', html)
     assert ids == [
-        "summary", "tables", "figures", "folds", "training", "power", "protocol", "provenance"
+        "summary",
+        "tables",
+        "figures",
+        "folds",
+        "training",
+        "power",
+        "protocol",
+        "provenance",
     ]
     assert html.index('id="verdicts"') < html.index('id="fig-claims"') < html.index('id="tables"')
     sources = re.findall(r'<img[^>]* src="([^"]+)"', html)
@@ -473,7 +480,7 @@ def test_the_html_report_is_one_self_contained_page_in_order(tmp_path):
 
 
 def test_the_protocol_names_what_a_stream_starts_from_without_a_weights_file():
-    from trip_exp.report.html import setting_of
+    from trip_exp.report.protocol import setting_of
 
     assert setting_of({"model.weights.rgb": "a.pt"}, "model.weights.rgb") == "a.pt"
     assert "twin-pretrained" in setting_of({"model.init": "twin"}, "model.weights.rgb")
@@ -512,7 +519,7 @@ def test_the_protocol_gives_each_approach_its_own_rate_and_nets():
     """Mid fusion and late proportional ran at 1e-3, the rest at 1e-4: each approach's own
     rate is shown, beside the paper's, not the first row's for all; a setting the same for
     every approach stays one line; TripNet's start is its row's starting nets."""
-    from trip_exp.report.html import GROUPS, paper_config, protocol
+    from trip_exp.report.protocol import GROUPS, paper_config, protocol
 
     def params(lr):
         return {"optimiser.name": "adam", "optimiser.lr": lr, "train.iterations": "6"}
@@ -560,7 +567,8 @@ def test_the_protocol_gives_each_approach_its_own_rate_and_nets():
 def test_the_protocol_says_when_no_grid_ran():
     """A smoke report whose runs name grid=paper but ran one point each does not claim the
     paper's grid; a row whose runs span the grid says how many points."""
-    from trip_exp.report.html import grid_named, protocol
+    from trip_exp.report.html import grid_named
+    from trip_exp.report.protocol import protocol
 
     one = {"optimiser.lr": "0.001", "grid": "paper"}
     rows = [fake_row("I", "mid", "hha", one), fake_row("I", "none", "hha", one, points=3)]
@@ -578,7 +586,7 @@ def test_the_protocol_says_when_no_grid_ran():
 
 
 def test_a_combining_approach_has_no_training_settings_in_the_protocol():
-    from trip_exp.report.html import COMBINES, protocol
+    from trip_exp.report.protocol import COMBINES, protocol
 
     rows = [fake_row("I", "late_overlay", "hha", {"optimiser.lr": "0.001"})]
     rows.append(fake_row("I", "none", "hha", {"optimiser.lr": "0.001"}))

@@ -12,9 +12,11 @@ from trip_exp.tools import timeline
 T0 = 1_700_000_000_000  # ms
 
 
-def run(client, experiment_id, name, start_s, end_s, threads, key="train.threads"):
+def run(client, experiment_id, name, start_s, end_s, threads, key="train.threads", model=None):
     r = client.create_run(experiment_id, start_time=T0 + start_s * 1000, run_name=name)
     client.log_param(r.info.run_id, key, str(threads))
+    if model:
+        client.log_param(r.info.run_id, "model.name", model)
     client.set_terminated(r.info.run_id, end_time=T0 + end_s * 1000)
     return r.info.run_id
 
@@ -27,14 +29,14 @@ def test_stages_spans_and_idle_cores(tmp_path, capsys):
     run(client, pre, "pretrain-rgb", 0, 60, 1, "runtime.threads")
     run(client, pre, "pretrain-hha", 0, 60, 1, "runtime.threads")
     run(client, pre, "pretrain-d", 60, 120, 1, "runtime.threads")  # alone: a core idle 60 s
-    run(client, pre, "pretrain-tripnet-rgb", 130, 250, 2, "runtime.threads")
+    run(client, pre, "pretrain-alexnet", 130, 250, 2, "runtime.threads", model="alexnet")
     jobs = [run(client, cpu, f"none-d-{i}", 300 + 60 * i, 360 + 60 * i, 1) for i in range(3)]
     receipts = tmp_path / "runs"
     receipts.mkdir()
     (receipts / "none.json").write_text(json.dumps({"jobs": [{"run_id": j} for j in jobs]}))
     (receipts / "mid.json").write_text(json.dumps({"jobs": [{"run_id": "0" * 32}]}))  # elsewhere
     rows = timeline.stages(client, receipts, "dvc-pretrain-cpu", cores=2)
-    assert [r["stage"] for r in rows] == ["pretrain", "pretrain_tripnet", "none"]
+    assert [r["stage"] for r in rows] == ["pretrain", "pretrain_alexnet", "none"]
     pretrain, tripnet, none = rows
     assert (pretrain["span"], pretrain["run_time"], pretrain["idle"]) == (120, 180, 60)
     assert (tripnet["span"], tripnet["idle"]) == (120, 0)
@@ -42,7 +44,7 @@ def test_stages_spans_and_idle_cores(tmp_path, capsys):
     argv = ["--tracking-uri", uri, "--receipts", str(receipts), "--cores", "2"]
     assert timeline.main(argv) == 0
     out = capsys.readouterr().out
-    assert "| pretrain_tripnet | 2.0 | 1 | 2.0 | 0.0 | 0.2 |" in out
+    assert "| pretrain_alexnet | 2.0 | 1 | 2.0 | 0.0 | 0.2 |" in out
     assert "first run to last: 8.0 min" in out
 
 

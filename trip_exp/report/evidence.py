@@ -316,7 +316,6 @@ def cell_intervals(
     }
 
 
-
 def evaluate_claims(
     claims: list[dict],
     paper: dict[str, dict[str, dict[str, float]]],

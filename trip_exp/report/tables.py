@@ -257,9 +257,6 @@ def select(rows: list[Row], runs) -> None:
         row.run = (row.seeds or [None])[0]
 
 
-# --- tables ----------------------------------------------------------------------------------
-
-
 def best_values(rows: list[Row]) -> dict[str, float]:
     """The bold: the best of ours per column among the paper's rows (`Row.reported`)."""
     best = {}
@@ -270,9 +267,8 @@ def best_values(rows: list[Row]) -> dict[str, float]:
 
 
 def sd_text(sd: float) -> str:
-    """The seeds' sd to one decimal, or two where one would read 0.0: seeds can agree on an
-    F1 to a few hundredths while trading precision against recall (the max-F1 point slides
-    along a flat ridge of the curve), and "± 0.0" would read as no spread at all."""
+    """The seeds' sd to one decimal, or two where one would read 0.0 (seeds can agree on an F1
+    to a few hundredths while trading precision for recall along a flat ridge of the curve)."""
     return f"{sd:.2f}" if round(sd, 1) == 0 else f"{sd:.1f}"
 
 

@@ -1,5 +1,5 @@
 """``python -m trip_exp.tools.timeline``: where a `dvc repro` spent its time, from its runs' own
-start and end times: per stage (the pretraining experiment's runs by net, each experiment
+start and end times: per stage (the pretraining experiment's runs by model, each experiment
 stage's by its receipt in `results/runs/`) its span, its jobs' summed run time, and the core
 time left idle in the span (span x cores - each run's time x the cores its threads hold),
 then the gaps between stages (rendering, stage starts, the report).
@@ -53,9 +53,13 @@ def stages(client, receipts: Path, pretrain_experiment: str, cores: int) -> list
     pretrain = client.get_experiment_by_name(pretrain_experiment)
     if pretrain is not None:
         found = client.search_runs([pretrain.experiment_id], "attributes.status = 'FINISHED'")
-        fcn = [r.info.run_id for r in found if "tripnet" not in (r.info.run_name or "")]
-        tripnet = [r.info.run_id for r in found if "tripnet" in (r.info.run_name or "")]
-        for name, ids in (("pretrain", fcn), ("pretrain_tripnet", tripnet)):
+        by_stage: dict[str, list[str]] = {}
+        for r in found:  # the FCN nets log no model.name; another net is its own dvc stage
+            model = r.data.params.get("model.name")
+            by_stage.setdefault(f"pretrain_{model}" if model else "pretrain", []).append(
+                r.info.run_id
+            )
+        for name, ids in by_stage.items():
             if runs := spans(client, ids):
                 rows.append(stage_row(name, runs, cores))
     for receipt in sorted(receipts.glob("*.json")):
