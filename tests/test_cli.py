@@ -382,6 +382,12 @@ def test_an_unwritable_data_cache_is_named_before_any_work(tmp_path):
         "(No such file or directory)"
     ]
     assert "rendering" not in proc.stdout + proc.stderr and not db.exists()
+    dry = run_app("profile=smoke", "dry_run=true", env={"TRIP_EXP_DATA": "/proc/nope"})
+    assert dry.returncode == 2 and "TRIP_EXP_DATA=/proc/nope" in dry.stderr  # no estimate
+    assert "dry run:" not in dry.stdout
+    fine = tmp_path / "cache" / "sub"
+    ok = run_app("profile=smoke", "dry_run=true", env={"TRIP_EXP_DATA": str(fine)})
+    assert ok.returncode == 0 and not (tmp_path / "cache").exists()  # a dry run makes nothing
 
 
 def test_a_report_of_a_missing_store_leaves_no_file(tmp_path):

@@ -49,3 +49,11 @@ def test_every_run_results_names_is_finished_in_the_shipped_store(tmp_path):
     assert named
     status = {rid: client.get_run(rid).info.status for rid in named}
     assert set(status.values()) == {"FINISHED"}, status
+
+
+def test_open_links_to_the_committed_experiments_training_runs(tmp_path):
+    uri = store.open_copy(work=tmp_path / "work")
+    experiment = MlflowClient(uri).get_experiment_by_name("dvc-cpu").experiment_id
+    want = f"http://127.0.0.1:5000/#/experiments/{experiment}/runs?workflowType=machine_learning"
+    assert store.runs_page(uri) == want  # MLflow 3's UI opens on its GenAI view otherwise
+    assert store.runs_page(uri, "no-such-experiment") == "http://127.0.0.1:5000/"

@@ -139,14 +139,19 @@ def preflight(cfg: DictConfig) -> None:
     bound_tracking(cfg)
 
 
-def check_cache_dir() -> None:
+def check_cache_dir(create: bool = True) -> None:
     """$TRIP_EXP_DATA (where the twin and pretrained nets are cached) must be a folder we can
-    write, or make: said before anything is rendered or trained."""
+    write, or make: said before anything is rendered or trained. A dry run (`create=False`)
+    leaves nothing: a folder made and removed in the nearest existing one must work."""
     import tempfile
 
     if not (value := os.environ.get("TRIP_EXP_DATA")):
         return
     try:
+        if not create:  # a folder made and removed where the cache would be made
+            folder = next(p for p in [Path(value), *Path(value).parents] if p.exists())
+            with tempfile.TemporaryDirectory(dir=folder):
+                return
         Path(value).mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=value):
             pass
@@ -225,6 +230,8 @@ if __name__ == "__main__":
         jobs = check_command_line(sys.argv[1:], check=check_job)
         if jobs and dry_run(jobs[0]):  # before Hydra: no output folder, no store
             from .app.plan import show
+
+            check_cache_dir(create=False)
 
             show(jobs)
             sys.exit(0)

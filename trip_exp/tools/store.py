@@ -86,6 +86,20 @@ def open_copy(shipped: Path = SHIPPED, work: Path = WORK) -> str:
     return f"sqlite:///{db}"
 
 
+def runs_page(uri: str, experiment: str = "dvc-cpu") -> str:
+    """The link to the committed experiment's training runs: MLflow 3's UI opens in its GenAI
+    view unless the link asks for them (`tracking.store.browse_lines`)."""
+    con = sqlite3.connect(uri.removeprefix("sqlite:///"))
+    try:
+        found = con.execute(
+            "SELECT experiment_id FROM experiments WHERE name = ?", (experiment,)
+        ).fetchone()
+    finally:
+        con.close()
+    page = f"#/experiments/{found[0]}/runs?workflowType=machine_learning" if found else ""
+    return f"http://127.0.0.1:5000/{page}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m trip_exp.tools.store",
@@ -109,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     command = ["mlflow", "ui", "--backend-store-uri", uri, "--workers", "1"]
-    print(f"the committed runs: {' '.join(command)}\n  then http://127.0.0.1:5000")
+    print(f"the committed runs: {' '.join(command)}\n  then {runs_page(uri)}")
     if args.ui:
         import os
 
