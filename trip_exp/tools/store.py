@@ -64,13 +64,15 @@ def pack(uri: str, out: Path = SHIPPED) -> dict[str, int]:
     (out / "artifacts").mkdir(parents=True)
     con.execute("VACUUM INTO ?", (str(out / "mlflow.db"),))
     con.close()
-    for root in roots:
+    for root in roots:  # local ones; an experiment without runs may have no folder yet
+        if not root.startswith(("file://", "/")):
+            continue
         folder = Path(root.removeprefix("file://"))
-        if root.startswith("file://") and folder.is_dir():
+        if folder.is_dir():
             shutil.copytree(
                 folder, out / "artifacts" / folder.name, ignore=shutil.ignore_patterns(*LEFT_OUT)
             )
-            relocate(out / "mlflow.db", root, f"{HERE}/{folder.name}")
+        relocate(out / "mlflow.db", root, f"{HERE}/{folder.name}")
     arts = sum(p.stat().st_size for p in (out / "artifacts").rglob("*") if p.is_file())
     return {"sqlite": (out / "mlflow.db").stat().st_size, "artifacts": arts}
 
