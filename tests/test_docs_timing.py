@@ -25,3 +25,13 @@ def test_the_record_reads_time_v():
     assert wall_seconds("Elapsed (wall clock) time (h:mm:ss or m:ss): 1:02:03\n") == 3723
     assert duration(3106.74) == "51 min 47 s"
     assert seed_count("0,1,2,3,4") == 5 and seed_count(7) == 1 and seed_count(None) is None
+
+
+def test_the_committed_report_quotes_the_record_and_other_runs_their_own_span():
+    from trip_exp.report.html import pipeline_timing
+
+    record = load()
+    page = " ".join((PROJECT_ROOT / "results" / "report.html").read_text().split())
+    assert f"took {record['duration']} on {record['cores']} cores" in page
+    assert pipeline_timing({record["commit"] + "0" * 33}) == record  # the runs it timed
+    assert pipeline_timing({"0123456789abcdef"}) is None  # other runs: their own span
