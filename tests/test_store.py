@@ -57,6 +57,7 @@ def test_open_links_to_the_committed_experiments_training_runs(tmp_path):
     want = f"http://127.0.0.1:5000/#/experiments/{experiment}/runs?workflowType=machine_learning"
     assert store.runs_page(uri) == want  # MLflow 3's UI opens on its GenAI view otherwise
     assert store.runs_page(uri, "no-such-experiment") == "http://127.0.0.1:5000/"
-    here = (PROJECT_ROOT / "results" / "mlflow" / "artifacts").resolve().as_uri()
+    # new runs of the copy (a report rebuilt from it) write beside it, not into results/
+    beside = (tmp_path / "work" / "artifacts").resolve().as_uri()
     locations = [e.artifact_location for e in MlflowClient(uri).search_experiments()]
-    assert locations and all(x.startswith(here) for x in locations), locations
+    assert locations and all(x.startswith(beside) for x in locations), locations

@@ -10,8 +10,9 @@ test predictions (`predictions.npz`: the bulk, and only a combining approach's r
 them) and the report runs' `report.html` (committed once, as `results/report.html`), with
 artifact locations written relative to that folder. `open` makes a working copy of
 the sqlite file under `.cache/` (git-ignored; MLflow writes to a store it opens) whose
-locations point at this clone's `results/mlflow/artifacts`, wherever the clone is, and prints
-the `mlflow ui` command (`--ui` runs it)."""
+runs' locations point at this clone's `results/mlflow/artifacts`, wherever the clone is (new
+runs made on the copy keep their artifacts under `.cache/`), and prints the `mlflow ui`
+command (`--ui` runs it) with the link to the committed experiment's runs."""
 
 from __future__ import annotations
 
@@ -42,11 +43,14 @@ def _db(uri: str) -> Path:
     return path
 
 
-def relocate(db: Path, old: str, new: str) -> None:
+LOCATIONS = (("experiments", "artifact_location"), ("runs", "artifact_uri"))
+
+
+def relocate(db: Path, old: str, new: str, where=LOCATIONS) -> None:
     """Every artifact location under `old` rewritten under `new` (experiments and runs)."""
     con = sqlite3.connect(db)
     with con:
-        for table, column in (("experiments", "artifact_location"), ("runs", "artifact_uri")):
+        for table, column in where:
             con.execute(
                 f"UPDATE {table} SET {column} = ? || substr({column}, ?) WHERE {column} LIKE ?",
                 (new, len(old) + 1, old.replace("%", r"\%") + "%"),
@@ -84,7 +88,11 @@ def open_copy(shipped: Path = SHIPPED, work: Path = WORK) -> str:
     work.mkdir(parents=True, exist_ok=True)
     db = work / "mlflow.db"
     shutil.copyfile(shipped / "mlflow.db", db)
-    relocate(db, HERE, (shipped / "artifacts").resolve().as_uri())
+    shipped_uri = (shipped / "artifacts").resolve().as_uri()
+    relocate(db, HERE, shipped_uri)
+    # Runs made on the copy (a report rebuilt from it) keep their artifacts beside it, not
+    # in the committed folder.
+    relocate(db, shipped_uri, (work / "artifacts").resolve().as_uri(), LOCATIONS[:1])
     return f"sqlite:///{db}"
 
 
