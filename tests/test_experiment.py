@@ -55,7 +55,8 @@ def test_multirun_builds_the_run_tree(tree):
     assert "sweep: 2 FINISHED" in tree.proc.stdout
     # The sweep ends with its approaches side by side, the runs it added, and the UI link.
     table = tree.proc.stdout.split("sweep: 2 FINISHED", 1)[1]
-    assert "F1 % [95 % interval]" in table and "everything-is-trip predictor" in table
+    assert "F1 % [95 % interval, quick: 200 resamples]" in table
+    assert "everything-is-trip predictor" in table
     assert "Early RGB-HHA" in table and "added by the sweep: none-" in table
     assert "browse: mlflow ui" in table
     client = MlflowClient(tree.uri)

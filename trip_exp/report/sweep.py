@@ -12,7 +12,7 @@ from pathlib import Path
 from .build import add_intervals, load_runs
 from .tables import extra_rows, select, trivial_values
 
-RESAMPLES = 200  # a quick look; the report uses 1000
+RESAMPLES = 200  # a quick look; the report's ends are exact to 0.05 point (10 000 and up)
 
 
 def summary(uri: str, experiment: str, job_runs: list[str], started_ms: int) -> list[str]:
@@ -30,7 +30,8 @@ def summary(uri: str, experiment: str, job_runs: list[str], started_ms: int) -> 
         add_intervals(client, rows, Path(tmp), RESAMPLES)
     # as wide as the longest label: a variant row names its settings
     w = max([30, *(len(" ".join(r.label)) for r in rows)]) + 2
-    lines = [f"{'approach':<{w}}{'table':>6}{'seeds':>6}  F1 % [95 % interval]"]
+    head = f"F1 % [95 % interval, quick: {RESAMPLES} resamples]"
+    lines = [f"{'approach':<{w}}{'table':>6}{'seeds':>6}  {head}"]
     for table in ("I", "II"):
         mine = [r for r in rows if r.table == table]
         for r in mine:
