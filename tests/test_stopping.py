@@ -298,8 +298,9 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
 
     lines, _, verdict = job_plan(cfg, set())
     (kept,) = done_before
-    assert verdict == "run" and f"continues run {first.info.run_id[:8]}, which ended KILLED" in (
-        lines[0]
+    assert (
+        verdict == "run"
+        and f"continues run {first.info.run_id[:8]}, which ended KILLED" in (lines[0])
     )
     assert lines[0].endswith(f"keeps fold(s) {kept}") and " 3 fold(s) x " in lines[1]
 
