@@ -27,7 +27,11 @@ if [[ -n "${GPU_CHECK_WHEELS:-}" ]]; then
         "$GPU_CHECK_WHEELS"/*.whl 2>&1 | tail -3 || true
     "$PY" -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | tail -3
 fi
-{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 || true; } > "$OUT/machine.txt"
+if command -v nvidia-smi > /dev/null; then
+    nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > "$OUT/machine.txt" 2>&1 || true
+else
+    echo "nvidia-smi: not found" > "$OUT/machine.txt"
+fi
 "$PY" - >> "$OUT/machine.txt" <<'EOF'
 import importlib, platform, torch
 print("python", platform.python_version(), "torch", torch.__version__,
