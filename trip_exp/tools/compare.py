@@ -34,7 +34,9 @@ NOT_COMPARED = {"report.html"}  # names the commit, the store and the day it was
 def differing_files(a: Path, b: Path) -> tuple[list[str], int]:
     """Files of A that B has and that differ once run ids are masked; and how many compared."""
     differ, compared = [], 0
-    for path in sorted(p for p in a.rglob("*") if p.is_file() and p.name not in NOT_COMPARED):
+    files = (p for p in a.rglob("*") if p.is_file() and p.name not in NOT_COMPARED)
+    # the shipped store (`tools.store`) holds the runs themselves: ids, times, hosts
+    for path in sorted(p for p in files if "mlflow" not in p.relative_to(a).parts[:1]):
         other = b / path.relative_to(a)
         if not other.is_file():
             continue
