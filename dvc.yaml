@@ -1,4 +1,4 @@
-# data -> hha -> pretrain (rgb, hha, d; TripNet's) -> experiments (Table I, Table II) -> report.
+# data -> hha -> pretrain (TripNet's, rgb, hha, d) -> experiments (Table I, Table II) -> report.
 # `dvc repro` reruns only what changed. Every experiment stage runs one Hydra multirun whose
 # runs land in the MLflow experiment dvc-<profile>; its output is a receipt naming those runs
 # (results/runs/*.json), which is what the report reads. Ctrl-C (or SIGTERM to dvc) stops the
@@ -40,9 +40,14 @@ stages:
       - ${hha}:
           cache: false
   pretrain:
+    # Every pretrained net in one multirun on the launcher: TripNet's AlexNet (the stand-in for
+    # the ImageNet net its prototype started from) first, its job the longest, the colour, HHA
+    # and depth FCN-32s beside it. One stage, so no core waits between them; the experiment
+    # stages read the nets' files, so a change to one net's code reruns this stage but only the
+    # stages whose net's bytes changed.
     cmd: >-
-      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining -m modality=rgb,hha,d profile=${profile} out_dir=data/pretrained
-      tracking.experiment=dvc-pretrain-${profile} ${launch}
+      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining -m net=tripnet,rgb,hha,d profile=${profile}
+      out_dir=data/pretrained tracking.experiment=dvc-pretrain-${profile} ${launch}
     deps:
       - requirements.lock
       - trip_exp/kernels.py
@@ -51,9 +56,14 @@ stages:
       - trip_exp/models
       - trip_exp/training
       - trip_exp/pretraining
+      - trip_exp/approaches/__init__.py
+      - trip_exp/approaches/tripnet.py
       - conf/pretrain.yaml
+      - conf/net
+      - conf/fusion/none.yaml
       - conf/modality
       - conf/model/fcn32s_vgg16.yaml
+      - conf/model/tripnet.yaml
       - conf/optimiser/adam.yaml
     params:
       - profile
@@ -63,7 +73,7 @@ stages:
           - profile
           - model.width
           - data
-    outs:  # the files, not the folder: TripNet's stage writes its net beside them
+    outs:
       - data/pretrained/rgb.pt:
           cache: false
       - data/pretrained/rgb.json:
@@ -76,35 +86,6 @@ stages:
           cache: false
       - data/pretrained/d.json:
           cache: false
-  pretrain_tripnet:
-    # TripNet's AlexNet on the same rooms, the stand-in for the ImageNet net its prototype
-    # started from; one job, so both cores.
-    cmd: >-
-      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining model=tripnet modality=rgb profile=${profile}
-      out=data/pretrained/tripnet-rgb.pt tracking.experiment=dvc-pretrain-${profile} train.threads=2
-    deps:
-      - requirements.lock
-      - trip_exp/kernels.py
-      - trip_exp/config
-      - trip_exp/data
-      - trip_exp/models
-      - trip_exp/training
-      - trip_exp/pretraining
-      - trip_exp/approaches/__init__.py
-      - trip_exp/approaches/tripnet.py
-      - conf/pretrain.yaml
-      - conf/fusion/none.yaml
-      - conf/modality/rgb.yaml
-      - conf/model/tripnet.yaml
-      - conf/optimiser/adam.yaml
-    params:
-      - profile
-      - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
-      - conf/profile/${profile}.yaml:
-          - profile
-          - model.width
-          - data
-    outs:
       - data/pretrained/tripnet-rgb.pt:
           cache: false
       - data/pretrained/tripnet-rgb.json:

@@ -10,6 +10,7 @@ defaults:
                        # conf/optimiser/adam.yaml whatever this says (pretraining/pretrain.py)
   - tracking: local
   - profile: cpu
+  - optional net: null  # conf/net: one of the pretrained nets by name (rgb, hha, d, tripnet)
   - _self_
   - override hydra/help: pretrain
 

@@ -5,6 +5,7 @@ folders that exist."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -93,12 +94,9 @@ def twin(tmp_path_factory):
     return root, hha
 
 
-@pytest.mark.parametrize(
-    ("stage", "overrides"),
-    [("pretrain", ["modality=hha"]), ("pretrain_tripnet", ["model=tripnet", "modality=rgb"])],
-)
-def test_pretrain_stages_depend_on_every_module_they_run(stage, overrides, tmp_path):
-    modality = overrides[-1].split("=")[1]
+@pytest.mark.parametrize(("net", "modality"), [("hha", "hha"), ("tripnet", "rgb")])
+def test_the_pretrain_stage_depends_on_every_module_it_runs(net, modality, tmp_path):
+    overrides, stage = [f"net={net}"], "pretrain"
     used = modules_used(
         f"""
 from hydra import compose, initialize_config_dir
@@ -354,8 +352,24 @@ def test_the_pretrained_cache_key_covers_the_code_the_pretrain_stage_depends_on(
     (`model.init=twin`) be made again instead of read from the cache."""
     from trip_exp.result_code import PRETRAIN, PRETRAIN_TRIPNET
 
-    for stage, code in (("pretrain", PRETRAIN), ("pretrain_tripnet", PRETRAIN_TRIPNET)):
-        assert {d for d in stage_deps(stage) if d.startswith("trip_exp/")} == set(code), stage
+    # one stage makes every net; each net's key is its own code
+    code = {d for d in stage_deps("pretrain") if d.startswith("trip_exp/")}
+    assert code == set(PRETRAIN) | set(PRETRAIN_TRIPNET)
+
+
+def test_the_pretrain_stage_makes_every_net_the_experiments_read():
+    """Its multirun's nets are the files its outs name and the weights params.yaml points at."""
+    cmd = DVC["stages"]["pretrain"]["cmd"]
+    nets = re.search(r"net=(\S+)", cmd).group(1).split(",")
+    assert nets[0] == "tripnet"  # the longest job first
+    outs = {next(iter(o)) for o in DVC["stages"]["pretrain"]["outs"]}
+    stems = ["tripnet-rgb" if n == "tripnet" else n for n in nets]
+    files = {f"data/pretrained/{stem}.{ext}" for stem in stems for ext in ("pt", "json")}
+    assert outs == files
+    params = yaml.safe_load((PROJECT_ROOT / "params.yaml").read_text())
+    assert set(params["weights"].values()) <= outs
+    for net in nets:
+        assert (PROJECT_ROOT / "conf" / "net" / f"{net}.yaml").is_file()
 
 
 def test_an_approach_depends_on_no_other_approach_module_but_its_sources():

@@ -32,6 +32,7 @@ from trip_exp.models import FCN32s
 from trip_exp.models.weights import streams
 from trip_exp.pipeline.fold import start_weights
 from trip_exp.pretraining import pretrain
+from trip_exp.pretraining import rooms as rooms_module
 
 
 def composed(*overrides, config="config"):
@@ -88,8 +89,12 @@ def test_room_classes_follow_the_scene():
         classes = set(np.unique(f["classes"]).tolist())
         assert {0, 1} <= classes  # floor and walls are always in view
         assert max(classes) < len(pretrain.CLASSES)
-    again = pretrain.render_rooms(seed=5, rooms=1, frames=2, height=60, width=96)
-    assert np.array_equal(again[1]["classes"], frames[1]["classes"])
+    # rendered once per process (every net a worker pretrains reads the same rooms) ...
+    assert pretrain.render_rooms(seed=5, rooms=1, frames=2, height=60, width=96) is frames
+    # ... which changes no byte: a fresh rendering is the same
+    again = rooms_module._render_rooms(5, 1, 2, 60, 96, 0, False)
+    for key in ("colour", "depth", "hha", "classes"):
+        assert np.array_equal(again[1][key], frames[1][key]), key
     other = pretrain.render_rooms(seed=6, rooms=1, frames=1, height=60, width=96)
     assert not np.array_equal(other[0]["colour"], frames[0]["colour"])
 

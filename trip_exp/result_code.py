@@ -49,7 +49,7 @@ def pretrain_code(name: str) -> tuple[str, ...]:
     return (*PRETRAIN, "trip_exp/approaches/__init__.py", approach_module(name))
 
 
-# TripNet's AlexNet, pretrained on the same rooms (its own stage).
+# TripNet's AlexNet, pretrained on the same rooms (in the same stage, with its own key).
 PRETRAIN_TRIPNET = pretrain_code("tripnet")
 
 

@@ -13,6 +13,7 @@ model:
   dropout: 0.5
   region: 0.25   # region side as a fraction of the image height
   overlap: 0.5   # between neighbouring regions
-  crop: 227      # regions are resized to crop x crop, as AlexNet's input
+  crop: ${profile.tripnet_crop}  # regions are resized to crop x crop, AlexNet's input (227 at the
+                                 # paper profile; the profile sets it)
   depth_from: hha
   weights: {rgb: null, hha: null, d: null, tripnet: null}  # it reads `tripnet`: its AlexNet

@@ -16,7 +16,12 @@ profile:
     iterations: 3000
     val_every: 250
     lr: 1.0e-3
-    tripnet: {iterations: 1000, val_every: 100}   # TripNet's AlexNet: 227-pixel regions
+    tripnet: {iterations: 1000, val_every: 100}   # TripNet's AlexNet: a step is 98 regions
+  # TripNet's regions (a quarter of the 135-pixel frame height, 34 pixels) reach its AlexNet at
+  # 115 pixels, half of AlexNet's 227: still magnified 3.4x (the paper profile's 135-pixel
+  # regions at 227 are 1.7x), so they carry the same detail, at a quarter of 227's work
+  # (benchmarks/tripnet.py). 115 keeps conv1's stride-4 grid exact: (115 - 11) / 4 = 26.
+  tripnet_crop: 115
 model:
   width: 0.0625   # channel scale of the nets (1 = the paper's)
   init: twin       # start from the twin-pretrained nets, made on first use; msra: from noise

@@ -266,6 +266,9 @@ class ProfileConfig:
     name: str = MISSING
     twin: TwinSize = field(default_factory=TwinSize)  # the twin the profile renders
     pretrain: PretrainSettings = field(default_factory=PretrainSettings)
+    # TripNet's region size at its AlexNet's input (model.crop): AlexNet's 227 at the paper
+    # profile; a profile that shrinks the frames shrinks it with them.
+    tripnet_crop: int = 227
 
 
 @dataclass

@@ -65,10 +65,24 @@ def class_map(scene: twin.Scene, r: twin.Render) -> np.ndarray:
     return out
 
 
+# Rooms already rendered in this process, by what they are: a launcher worker that pretrains
+# several nets (dvc.yaml's pretrain stage) renders them once, about 30 s each at the cpu
+# profile. Rendering is deterministic, so the frames are the same bytes either way.
+_RENDERED: dict[tuple[int, ...], list[dict]] = {}
+
+
 def render_rooms(
     seed: int, rooms: int, frames: int, height: int, width: int, first: int = 0, show=False
 ):
-    """Frames of `rooms` random rooms: dicts with colour, depth (m), hha (as HHA_2), classes."""
+    """Frames of `rooms` random rooms: dicts with colour, depth (m), hha (as HHA_2), classes.
+    Rendered once per process (the list is shared: read it, do not change it)."""
+    key = (seed, rooms, frames, height, width, first)
+    if key not in _RENDERED:
+        _RENDERED[key] = _render_rooms(*key, show=show)
+    return _RENDERED[key]
+
+
+def _render_rooms(seed, rooms, frames, height, width, first, show):
     from trip_exp.progress import bar
 
     K = kinect2_matrix(height, width)
