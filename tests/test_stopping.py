@@ -311,6 +311,8 @@ def test_a_stopped_approach_continues_its_run_keeping_its_finished_folds(
     assert outcome.status == "FINISHED" and outcome.run_id == first.info.run_id
     assert f"continuing run {first.info.run_id}, which ended KILLED" in out
     assert out.count("kept, finished before as run") == 1
+    # the kept fold's line names the seed, which parallel jobs of one approach differ by
+    assert re.search(rf"none-rgb seed {cfg.seed} fold \d/4 {kept}: kept", out), out
     (approach,) = runs(uri, "approach")
     assert approach.info.status == "FINISHED"
     assert approach.data.tags["attempts"] == "2" and "error" not in approach.data.tags

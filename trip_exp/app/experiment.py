@@ -280,7 +280,9 @@ def open_folds(job: Job, tags: dict, chash: str, key: str, run_id: str, reopen) 
             "resume_key": fold_hash(key, fold.name),
             "mlflow.note.content": fold_note(k, n, job.name, fold),
         }
-        desc = f"{job.name} fold {k}/{n} {fold.name}"
+        # parallel jobs of one approach differ by seed: the bars and lines name it
+        seed = f" seed {tags['seed']}" if "seed" in tags else ""
+        desc = f"{job.name}{seed} fold {k}/{n} {fold.name}"
         kept = job.tracker.finished_run(fold_tags["resume_key"], run_id) if reopen else None
         if kept is not None:
             test_set = [job.samples[i] for i in fold.test]

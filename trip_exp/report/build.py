@@ -55,11 +55,10 @@ class ReportError(UserError, RuntimeError):
 
 
 def load_runs(uri: str, experiment: str):
-    from trip_exp.tracking.store import client_for
+    from trip_exp.tracking.store import client_for, missing_store
 
-    if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
-        # MLflow would create an empty store there: a report leaves no file behind
-        raise ReportError(f"no MLflow store at {uri.removeprefix('sqlite:///')}: run jobs first")
+    if (path := missing_store(uri)) is not None:  # a report leaves no file behind
+        raise ReportError(f"no MLflow store at {path}: run jobs first")
     client = client_for(uri)
     try:
         exp = client.get_experiment_by_name(experiment)

@@ -108,11 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pretrain-experiment", default=PRETRAIN_EXPERIMENT)
     parser.add_argument("--cores", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args(argv)
-    db = Path(args.tracking_uri.removeprefix("sqlite:///"))
-    if args.tracking_uri.startswith("sqlite:///") and not db.is_file():
+    from trip_exp.tracking.store import client_for, missing_store
+
+    if (db := missing_store(args.tracking_uri)) is not None:
         print(f"error: {db}: no such MLflow store", file=sys.stderr)  # and none made here
         return 2
-    from trip_exp.tracking.store import client_for
 
     client = client_for(args.tracking_uri)
     rows = stages(client, args.receipts, args.pretrain_experiment, args.cores)

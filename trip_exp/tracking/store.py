@@ -31,6 +31,13 @@ def tracking_uri(cfg: DictConfig) -> str:
     return cfg.tracking.get("uri") or default_uri()
 
 
+def missing_store(uri: str) -> Path | None:
+    """The file a sqlite `uri` names when there is none: a reader must stop there, since MLflow
+    would create an empty store in its place. None for a store that exists or a server."""
+    path = Path(uri.removeprefix("sqlite:///"))
+    return path if uri.startswith("sqlite:///") and not path.is_file() else None
+
+
 class TrackingError(UserError, RuntimeError):
     """The MLflow store cannot be reached or written; the message names it."""
 
