@@ -73,6 +73,14 @@ def test_bit_for_bit_masks_run_ids_only_and_reads_the_nets_from_dvc_lock(tmp_pat
     (runs[1] / "dvc.lock").write_text(json.dumps({"stages": {"p": {"outs": [
         {"path": "data/pretrained/rgb.pt", "md5": "bb"}]}}}))  # fmt: skip
     assert compare(a, b)[1]["nets_differ"] == ["data/pretrained/rgb.pt"]
+    # a lock keeps a removed stage's entry: with a dvc.yaml beside it, only its stages count
+    for folder, md5 in zip(runs, ("aa", "cc"), strict=True):
+        (folder / "dvc.yaml").write_text(json.dumps({"stages": {"pretrain": {"cmd": "x"}}}))
+        (folder / "dvc.lock").write_text(json.dumps({"stages": {
+            "pretrain": {"outs": [{"path": "data/pretrained/rgb.pt", "md5": "aa"}]},
+            "pretrain_old": {"outs": [{"path": "data/pretrained/rgb.pt", "md5": md5}]},
+        }}))  # fmt: skip
+    assert compare(a, b)[1]["nets_differ"] == []
 
 
 def test_a_folder_without_results_is_one_clear_error(tmp_path):

@@ -26,25 +26,27 @@ def test_stages_spans_and_idle_cores(tmp_path, capsys):
     client = MlflowClient(uri)
     pre = client.create_experiment("dvc-pretrain-cpu")
     cpu = client.create_experiment("dvc-cpu")
+    # TripNet's net first, the FCNs' beside it: the depth net alone at the end, a core idle 60 s
+    run(client, pre, "pretrain-alexnet", 0, 90, 1, "runtime.threads", model="alexnet")
     run(client, pre, "pretrain-rgb", 0, 60, 1, "runtime.threads")
-    run(client, pre, "pretrain-hha", 0, 60, 1, "runtime.threads")
-    run(client, pre, "pretrain-d", 60, 120, 1, "runtime.threads")  # alone: a core idle 60 s
-    run(client, pre, "pretrain-alexnet", 130, 250, 2, "runtime.threads", model="alexnet")
+    run(client, pre, "pretrain-hha", 90, 150, 1, "runtime.threads")
+    run(client, pre, "pretrain-d", 60, 120, 1, "runtime.threads")
     jobs = [run(client, cpu, f"none-d-{i}", 300 + 60 * i, 360 + 60 * i, 1) for i in range(3)]
     receipts = tmp_path / "runs"
     receipts.mkdir()
     (receipts / "none.json").write_text(json.dumps({"jobs": [{"run_id": j} for j in jobs]}))
     (receipts / "mid.json").write_text(json.dumps({"jobs": [{"run_id": "0" * 32}]}))  # elsewhere
     rows = timeline.stages(client, receipts, "dvc-pretrain-cpu", cores=2)
-    assert [r["stage"] for r in rows] == ["pretrain", "pretrain_alexnet", "none"]
-    pretrain, tripnet, none = rows
-    assert (pretrain["span"], pretrain["run_time"], pretrain["idle"]) == (120, 180, 60)
-    assert (tripnet["span"], tripnet["idle"]) == (120, 0)
+    assert [r["stage"] for r in rows] == ["pretrain", "none"]
+    pretrain, none = rows
+    assert (pretrain["jobs"], pretrain["span"], pretrain["run_time"]) == (4, 150, 270)
+    assert pretrain["idle"] == 30  # 150 s x 2 cores - 270 s of runs at 1 thread
     assert (none["jobs"], none["span"], none["idle"]) == (3, 180, 180)  # one job at a time
     argv = ["--tracking-uri", uri, "--receipts", str(receipts), "--cores", "2"]
     assert timeline.main(argv) == 0
     out = capsys.readouterr().out
-    assert "| pretrain_alexnet | 2.0 | 1 | 2.0 | 0.0 | 0.2 |" in out
+    assert "| pretrain | 2.5 | 4 | 4.5 | 0.5 |  |" in out
+    assert "| none | 3.0 | 3 | 3.0 | 3.0 | 2.5 |" in out
     assert "first run to last: 8.0 min" in out
 
 

@@ -52,6 +52,10 @@ def net_digests(results: Path) -> dict[str, str]:
     if not lock.is_file():
         return {}
     stages = yaml.safe_load(lock.read_text()).get("stages", {})
+    pipeline = results.parent / "dvc.yaml"  # a lock keeps the entries of stages since removed
+    if pipeline.is_file():
+        defined = set(yaml.safe_load(pipeline.read_text()).get("stages", {}))
+        stages = {k: v for k, v in stages.items() if k.split("@")[0] in defined}
     return {
         out["path"]: out["md5"]
         for stage in stages.values()

@@ -1,6 +1,6 @@
 """``python -m trip_exp.tools.timeline``: where a `dvc repro` spent its time, from its runs' own
-start and end times: per stage (the pretraining experiment's runs by model, each experiment
-stage's by its receipt in `results/runs/`) its span, its jobs' summed run time, and the core
+start and end times: per stage (the pretraining experiment's runs as the pretrain stage, each
+experiment stage's by its receipt in `results/runs/`) its span, its jobs' summed run time, and the core
 time left idle in the span (span x cores - each run's time x the cores its threads hold),
 then the gaps between stages (rendering, stage starts, the report).
 
@@ -51,17 +51,10 @@ def stage_row(name: str, runs: list[tuple[float, float, int]], cores: int) -> di
 def stages(client, receipts: Path, pretrain_experiment: str, cores: int) -> list[dict]:
     rows = []
     pretrain = client.get_experiment_by_name(pretrain_experiment)
-    if pretrain is not None:
+    if pretrain is not None:  # every pretrained net is one multirun: one stage
         found = client.search_runs([pretrain.experiment_id], "attributes.status = 'FINISHED'")
-        by_stage: dict[str, list[str]] = {}
-        for r in found:  # the FCN nets log no model.name; another net is its own dvc stage
-            model = r.data.params.get("model.name")
-            by_stage.setdefault(f"pretrain_{model}" if model else "pretrain", []).append(
-                r.info.run_id
-            )
-        for name, ids in by_stage.items():
-            if runs := spans(client, ids):
-                rows.append(stage_row(name, runs, cores))
+        if runs := spans(client, [r.info.run_id for r in found]):
+            rows.append(stage_row("pretrain", runs, cores))
     for receipt in sorted(receipts.glob("*.json")):
         jobs = json.loads(receipt.read_text()).get("jobs", [])
         if runs := spans(client, [j["run_id"] for j in jobs if j.get("run_id")]):
