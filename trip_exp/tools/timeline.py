@@ -1,8 +1,8 @@
 """``python -m trip_exp.tools.timeline``: where a `dvc repro` spent its time, from its runs' own
-start and end times: per stage (the pretraining experiment's runs as the pretrain stage, each
-experiment stage's by its receipt in `results/runs/`) its span, its jobs' summed run time, and the core
-time left idle in the span (span x cores - each run's time x the cores its threads hold),
-then the gaps between stages (rendering, stage starts, the report).
+start and end times: per stage (the pretraining experiment's runs as the pretrain stage,
+each experiment stage's by its receipt in `results/runs/`) its span, its jobs' summed run
+time, and the core time left idle in the span (span x cores - each run's time x the cores its
+threads hold), then the gaps between stages (rendering, stage starts, the report).
 
     python -m trip_exp.tools.timeline --tracking-uri sqlite:////abs/mlflow.db [--cores 2]
 """
