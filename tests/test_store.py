@@ -7,7 +7,9 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from pathlib import Path
 
+import pytest
 from helpers import run_app
 from mlflow import MlflowClient
 
@@ -35,6 +37,10 @@ def test_a_packed_store_opens_from_another_folder(tmp_path, cache):
     assert "predictions.npz" not in names  # left out: the bulk of a store
     got = client.download_artifacts(fold.info.run_id, "curves.csv", str(tmp_path / "dl"))
     assert open(got).readline().startswith("threshold")
+    # packing the opened copy into the folder its runs read from would delete their artifacts
+    with pytest.raises(store.StoreError, match="a copy `open` made"):
+        store.pack(opened, Path(moved))
+    assert (Path(moved) / "artifacts").is_dir() and Path(got).is_file()
 
 
 def test_every_run_results_names_is_finished_in_the_shipped_store(tmp_path):

@@ -63,6 +63,13 @@ def pack(uri: str, out: Path = SHIPPED) -> dict[str, int]:
     src = _db(uri)
     con = sqlite3.connect(f"{src.as_uri()}?mode=ro", uri=True)
     roots = [r for (r,) in con.execute("SELECT artifact_location FROM experiments")]
+    inside = f"%{(out / 'artifacts').resolve()}/%"
+    if con.execute("SELECT 1 FROM runs WHERE artifact_uri LIKE ?", (inside,)).fetchone():
+        con.close()  # an opened copy: packing it would delete the artifacts it reads
+        raise StoreError(
+            f"{uri}: its runs' artifacts are in {out} itself (a copy `open` made); "
+            "pack the store the runs were made in"
+        )
     if out.exists():
         shutil.rmtree(out)
     (out / "artifacts").mkdir(parents=True)
