@@ -256,7 +256,15 @@ stages:
       - trip_exp/tracking/runs.py  # the names of the metrics it reads
       - trip_exp/approaches  # the rows' labels
       - trip_exp/config  # composes the fusions' defaults (row identity) and the paper profile
-      - conf  # ... from these: report.html's protocol section, the rows' settings
+      - conf/config.yaml  # ... from these: report.html's protocol section, the rows' settings;
+      - conf/approach  # not conf/tracking or conf/hydra (where and how runs are made, --help)
+      - conf/data
+      - conf/folds
+      - conf/fusion
+      - conf/modality
+      - conf/model
+      - conf/optimiser
+      - conf/profile
       - sweeps  # which fusion settings are grid points, not rows
       - trip_exp/tracking/provenance.py  # the params it compares
       - trip_exp/tracking/environment.py  # environment.json

@@ -126,6 +126,11 @@ def test_report_stage_depends_on_the_report_code():
         if not plumbing(m) and not m.startswith("trip_exp/config/") and not covered(m, deps)
     )
     assert not missing, f"dvc.yaml stage report runs {missing} but does not depend on them"
+    # it composes runs' configs (the protocol section), but a reworded --help reruns nothing
+    assert not {"conf", "conf/hydra", "conf/tracking"} & set(deps)
+    groups = {p.name for p in (PROJECT_ROOT / "conf").iterdir() if p.is_dir()}
+    composed = groups - {"hydra", "tracking", "net", "sweep"}  # net, sweep: not in config.yaml
+    assert {f"conf/{g}" for g in composed} | {"conf/config.yaml"} <= set(deps)
 
 
 def test_every_dependency_exists():
