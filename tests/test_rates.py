@@ -98,8 +98,11 @@ def test_the_command_writes_the_stores_rates_and_carries_over_the_rest(store, tm
         ("pretrain", "fcn32s_vgg16"),
         ("overhead", "twin_frame"),
     ):
-        assert cpu[section][name] == seed[section][name]  # kept, saying where it came from
-        assert cpu[section][name]["source"].startswith("carried over from 2026-12-18/19")
+        kept = seed[section][name]  # kept, saying where it came from
+        assert cpu[section][name]["seconds"] == kept["seconds"]
+        carried = kept["source"].startswith("carried over from")
+        origin = kept["source"] if carried else f"carried over from {seed['date']}, "
+        assert cpu[section][name]["source"].startswith(origin)
     smoke = json.loads(out.read_text())["profiles"]["smoke"]
     assert smoke == json.loads(plan.RATES_FILE.read_text())["profiles"]["smoke"]
 
