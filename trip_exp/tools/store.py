@@ -24,6 +24,7 @@ from pathlib import Path
 
 from trip_exp.config import PROJECT_ROOT
 from trip_exp.tracking.fold_runs import PREDICTIONS
+from trip_exp.tracking.sqlite_reader import sqlite_path
 
 SHIPPED = PROJECT_ROOT / "results" / "mlflow"
 WORK = PROJECT_ROOT / ".cache" / "mlflow-results"
@@ -37,8 +38,8 @@ class StoreError(RuntimeError):
 
 
 def _db(uri: str) -> Path:
-    path = Path(uri.removeprefix("sqlite:///"))
-    if not uri.startswith("sqlite:///") or not path.is_file():
+    path = sqlite_path(uri)
+    if path is None or not path.is_file():
         raise StoreError(f"{uri}: not a local sqlite MLflow store")
     return path
 
@@ -106,7 +107,7 @@ def open_copy(shipped: Path = SHIPPED, work: Path = WORK) -> str:
 def runs_page(uri: str, experiment: str = "dvc-cpu") -> str:
     """The link to the committed experiment's training runs: MLflow 3's UI opens in its GenAI
     view unless the link asks for them (`tracking.store.browse_lines`)."""
-    con = sqlite3.connect(uri.removeprefix("sqlite:///"))
+    con = sqlite3.connect(_db(uri))
     try:
         found = con.execute(
             "SELECT experiment_id FROM experiments WHERE name = ?", (experiment,)

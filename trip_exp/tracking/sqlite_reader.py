@@ -18,15 +18,18 @@ ORDER BY r.start_time DESC LIMIT 1
 """
 
 
+def sqlite_path(uri: str) -> Path | None:
+    """The file a `sqlite:///` URI names (whether or not it exists); None for any other URI."""
+    return Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
+
+
 def read_store(uri: str, sql: str, args: tuple) -> list[tuple]:
     """Rows of a read-only query on a local sqlite store; LookupError when there is none or
     it cannot be read (not sqlite, no file yet, another schema)."""
     import sqlite3
 
-    if not uri.startswith("sqlite:///"):
-        raise LookupError(uri)
-    path = Path(uri.removeprefix("sqlite:///"))
-    if not path.is_file():
+    path = sqlite_path(uri)
+    if path is None or not path.is_file():
         raise LookupError(uri)
     try:
         con = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True, timeout=30)

@@ -19,6 +19,7 @@ from trip_exp.errors import UserError
 from trip_exp.locking import file_lock
 
 from .provenance import redact
+from .sqlite_reader import sqlite_path
 
 
 def default_uri() -> str:
@@ -34,8 +35,8 @@ def tracking_uri(cfg: DictConfig) -> str:
 def missing_store(uri: str) -> Path | None:
     """The file a sqlite `uri` names when there is none: a reader must stop there, since MLflow
     would create an empty store in its place. None for a store that exists or a server."""
-    path = Path(uri.removeprefix("sqlite:///"))
-    return path if uri.startswith("sqlite:///") and not path.is_file() else None
+    path = sqlite_path(uri)
+    return path if path is not None and not path.is_file() else None
 
 
 class TrackingError(UserError, RuntimeError):
