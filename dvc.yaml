@@ -44,10 +44,11 @@ stages:
     # the ImageNet net its prototype started from) first, its job the longest, the colour, HHA
     # and depth FCN-32s beside it. One stage, so no core waits between them; the experiment
     # stages read the nets' files, so a change to one net's code reruns this stage but only the
-    # stages whose net's bytes changed.
+    # stages whose net's bytes changed. It runs on the CPU at `pretrain_kernels`, not
+    # `kernels`: the nets are the experiments' inputs, the same bytes on any x86-64 machine.
     cmd: >-
-      TRIP_EXP_KERNELS=${kernels} python -m trip_exp.pretraining -m net=tripnet,rgb,hha,d profile=${profile}
-      out_dir=data/pretrained tracking.experiment=dvc-pretrain-${profile} ${launch}
+      TRIP_EXP_KERNELS=${pretrain_kernels} python -m trip_exp.pretraining -m net=tripnet,rgb,hha,d profile=${profile}
+      out_dir=data/pretrained tracking.experiment=dvc-pretrain-${profile} ${launch} train.device=cpu
     deps:
       - requirements.lock
       - trip_exp/kernels.py
@@ -67,7 +68,7 @@ stages:
       - conf/optimiser/adam.yaml
     params:
       - profile
-      - kernels  # the SIMD level of every library's kernels (trip_exp/kernels.py)
+      - pretrain_kernels  # the SIMD level its kernels run at (trip_exp/kernels.py), not `kernels`
       - launch  # its thread count changes the bits of the nets it trains
       - conf/profile/${profile}.yaml:  # what the pretraining reads, not the fine-tuning settings
           - profile

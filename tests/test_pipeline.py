@@ -431,3 +431,18 @@ def test_experiment_stages_depend_on_every_module_they_run(stage, approach, twin
     missing = sorted(m for m in used if not plumbing(m) and not covered(m, deps))
     assert not missing, f"dvc.yaml stage {stage} runs {missing} but does not depend on them"
     assert not any(m.startswith(("trip_exp/report/", "trip_exp/pretraining/")) for m in deps)
+
+
+def test_the_pretrained_nets_do_not_follow_the_experiments_kernels():
+    """The nets are every experiment's inputs: made on the CPU at `pretrain_kernels`, so that
+    `kernels: native` (or a GPU) changes the fine-tuning only, never the nets it starts from."""
+    stage = DVC["stages"]["pretrain"]
+    assert "TRIP_EXP_KERNELS=${pretrain_kernels} " in stage["cmd"]
+    assert "${kernels}" not in stage["cmd"] and " train.device=cpu" in stage["cmd"]
+    names = {p if isinstance(p, str) else next(iter(p)) for p in stage["params"]}
+    assert "pretrain_kernels" in names and "kernels" not in names
+    assert PARAMS["pretrain_kernels"] == "avx2"
+    for name in ("table1", "combine", "table2"):
+        stage = DVC["stages"][name]
+        cmd = stage["do"]["cmd"] if "do" in stage else stage["cmd"]
+        assert "TRIP_EXP_KERNELS=${kernels} " in cmd, name
