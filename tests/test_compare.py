@@ -95,3 +95,69 @@ def test_a_folder_without_results_is_one_clear_error(tmp_path):
         f"error: {tmp_path / 'nope' / 'metrics.json'}: no such file (a results folder has "
         "metrics.json and claims.csv)"
     ]
+
+
+def write_draw(folder, means: dict, frames: dict | None = None, seeds: dict | None = None):
+    """A results folder of F1 cells: means; with `frames` ({cell: (low, high, frame_se,
+    frame_df)}) their intervals; with `seeds` per_seed.csv."""
+    folder.mkdir()
+    rows = {name: {"f1": m} for name, m in means.items()}
+    for name, (low, high, se, df) in (frames or {}).items():
+        rows[name] |= {"f1_ci95_low": low, "f1_ci95_high": high, "f1_frame_se": se, "frame_df": df}
+    (folder / "metrics.json").write_text(json.dumps({"table1": rows, "table2": {}}))
+    (folder / "claims.csv").write_text("id,ours,ci_low,ci_high,verdict\n")
+    if seeds:
+        with (folder / "per_seed.csv").open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["table", "approach", "seed", "run_id", "metric", "value"])
+            for name, values in seeds.items():
+                w.writerows(["I", name, i, "0" * 32, "f1", v] for i, v in enumerate(values))
+    return folder
+
+
+def test_the_expected_share_inside_is_what_another_draw_of_the_design_gives(tmp_path):
+    """Simulation: cells of 5 seeds (sd 2) whose test frames add an error shared by every run
+    on them (sd 0, 0.5, 1 or 3; its bootstrap estimate on 60 units), intervals as the
+    report's (t with Satterthwaite's df over both); A and B the same design on the same
+    frames with other seeds. The share of B's means inside A's intervals is the one
+    `expected_inside` gives, within 3 binomial standard errors and the 2.5 points by which
+    taking each cell's own seed sd as its truth can overstate it (at 3-10 seeds it does so by
+    up to 2.2, where the frames' part is a quarter of the seeds'; exact at either end)."""
+    import numpy as np
+    from scipy import stats
+
+    rng = np.random.default_rng(7)
+    cells, n, seed_sd, df_b = 1500, 5, 2.0, 56.0
+    names = [f"c{i}" for i in range(cells)]
+    for frame_sd in (0.0, 0.5, 1.0, 3.0):
+        shared = rng.normal(0, frame_sd, cells)  # the same test frames for both runs
+        a = 30 + shared[:, None] + rng.normal(0, seed_sd, (cells, n))
+        b = 30 + shared[:, None] + rng.normal(0, seed_sd, (cells, n))
+        frame_se = frame_sd * np.sqrt(rng.chisquare(df_b, cells) / df_b)  # bootstrap estimate
+        seed_var = a.var(axis=1, ddof=1) / n
+        df = (seed_var + frame_se**2) ** 2 / (seed_var**2 / (n - 1) + frame_se**4 / df_b)
+        half = stats.t.ppf(0.975, df) * np.sqrt(seed_var + frame_se**2)
+        mean_a = a.mean(axis=1)
+        intervals = zip(mean_a - half, mean_a + half, frame_se, [df_b] * cells, strict=True)
+        folder_a = write_draw(
+            tmp_path / f"a{frame_sd}",
+            dict(zip(names, mean_a, strict=True)),
+            dict(zip(names, intervals, strict=True)),
+            dict(zip(names, a.tolist(), strict=True)),
+        )
+        folder_b = write_draw(
+            tmp_path / f"b{frame_sd}", dict(zip(names, b.mean(axis=1), strict=True))
+        )
+        _, summary = compare(folder_a, folder_b)
+        share, expected = summary["inside"] / summary["cells"], summary["expected_inside"]
+        se = (expected * (1 - expected) / cells) ** 0.5
+        assert abs(share - expected) <= 3 * se + 0.025, (frame_sd, share, expected)
+        if frame_sd == 0:
+            assert abs(expected - 0.879) < 0.01  # P(|t4| < t4(0.975) / sqrt 2)
+    assert expected > 0.97  # frames dominating: nearly every mean inside
+
+
+def test_results_without_frame_parts_expect_nothing(tmp_path):
+    a = write_draw(tmp_path / "a", {"x": 30.0}, seeds={"x": [29.0, 31.0]})
+    text, summary = compare(a, a)
+    assert summary["expected_inside"] is None and "expected" not in text

@@ -761,3 +761,43 @@ def test_a_spread_that_rounds_to_nothing_keeps_two_decimals():
 
     assert sd_text(0.0496) == "0.05" and sd_text(0.0) == "0.00"
     assert sd_text(0.05) == "0.1" and sd_text(1.63) == "1.6"
+
+
+@pytest.mark.slow  # a whole report with frame statistics: keeps the default run under 5 min
+def test_a_reviewer_recomputes_every_interval_from_the_committed_parts(tmp_path):
+    """per_seed.csv (each seed's value) and metrics.json's frame part (`<metric>_frame_se`,
+    `frame_df`) give back each cell's 95 % interval: mean +- t(Satterthwaite df) SE."""
+    import csv
+    from dataclasses import replace
+
+    import sim
+    from scipy import stats
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracker = Tracker(uri, "recompute")
+    small = replace(sim.FRAME_DOMINATED, frames=(8, 8))  # two folds, with frame statistics
+    simulated = sim.simulate(small, {"none-hha": 1.6}, 3, np.random.default_rng(2))
+    for seed, folds in enumerate(simulated["none-hha"]):
+        run_id = add_run(tracker, "none", "hha", 0.4, val_loss=0.2, seed=seed)
+        for name, arrays in folds.folds.items():
+            with tracker.run(f"none-hha/{name}", {"fold": name, "level": "fold"}, run_id) as fid:
+                np.savez(tmp_path / "frame_stats.npz", **arrays)
+                tracker.client.log_artifact(fid, str(tmp_path / "frame_stats.npz"))
+    out = tmp_path / "r"
+    from trip_exp.report.build import write_report
+
+    write_report(uri, "recompute", out, resamples=200)  # fewer resamples: the test is the sum
+    row = json.loads((out / "metrics.json").read_text())["table1"]["none-hha"]
+    with (out / "per_seed.csv").open() as f:
+        seeds = [r for r in csv.DictReader(f) if r["approach"] == "none-hha"]
+    checked = 0
+    for metric in ("precision", "recall", "f1", "trip_iou"):
+        values = np.array([float(r["value"]) for r in seeds if r["metric"] == metric])
+        a, b, n = values.var(ddof=1) / len(values), row[f"{metric}_frame_se"] ** 2, len(values)
+        df = (a + b) ** 2 / (a**2 / (n - 1) + (b**2 / row["frame_df"] if b else 0.0))
+        half = stats.t.ppf(0.975, df) * np.sqrt(a + b)
+        low, high = max(values.mean() - half, 0.0), min(values.mean() + half, 100.0)
+        assert row[f"{metric}_ci95_low"] == pytest.approx(low, abs=0.011), metric
+        assert row[f"{metric}_ci95_high"] == pytest.approx(high, abs=0.011), metric
+        checked += 1
+    assert checked == 4 and row["frame_df"] >= 1

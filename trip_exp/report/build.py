@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import sys
 import tempfile
@@ -201,7 +202,9 @@ def write_report(
         note = seeds_note(rows)
         write_tables(tmp, rows, experiment, table_header(experiment, rows) + note)
         curves = write_curves(client, tmp, rows)
-        (tmp / "metrics.json").write_text(json.dumps(metrics(rows, verdicts), indent=1) + "\n")
+        (tmp / "metrics.json").write_text(
+            json.dumps(metrics(rows, verdicts, values), indent=1) + "\n"
+        )
         made = figures(curves, rows, tmp) + evidence_figures(verdicts, rows, tmp)
         made += training_figures(client, rows, tmp)
         env = json.loads((tmp / "environment.json").read_text())
@@ -281,8 +284,9 @@ def write_curves(client, tmp: Path, rows: list[Row]) -> dict[str, dict]:
     return curves
 
 
-def metrics(rows: list[Row], verdicts) -> dict:
-    """metrics.json: each row's values and interval, the trivial rows, the claims."""
+def metrics(rows: list[Row], verdicts, values: dict) -> dict:
+    """metrics.json: each row's values, interval and its frame part (`values`: each table's
+    `evidence.TableValues`), the trivial rows, the claims."""
     out = {f"table{'1' if r.table == 'I' else '2'}": {} for r in rows}
     for r in rows:
         if r.run is None:
@@ -295,6 +299,12 @@ def metrics(rows: list[Row], verdicts) -> dict:
                 for m in METRICS
                 for i, side in enumerate(("low", "high"))
             }
+            # the interval's frame part: with per_seed.csv it gives back every interval
+            cell = values[r.table].ci[r.key]
+            table[r.key] |= {
+                f"{m}_frame_se": round(math.sqrt(cell[m].frame_var), 3) for m in METRICS
+            }
+            table[r.key]["frame_df"] = cell["f1"].frame_df
     for key, mark in (("table1", "I"), ("table2", "II")):
         floor = trivial_values([r for r in rows if r.table == mark])
         if floor is not None and key in out:

@@ -102,6 +102,30 @@ def estimate(per_seed: np.ndarray, resampled: np.ndarray, n_units: int, n_folds:
     return replace(e, mc_error=mc_error(e, resampled))
 
 
+def another_draw_inside(seed_sd, n_seeds, frame_se, frame_df, grid: int = 200) -> np.ndarray:
+    """The probability that another run of the same design (n new seeds, the same test
+    frames) has its mean inside this run's 95 % interval, taking this run's seed sd as the
+    truth; elementwise over arrays of cells. The other mean minus this one is
+    N(0, 2 sigma^2 / n): the frames' error is the same in both, so only the seeds' differs.
+    This run's interval is t(df) sqrt(s^2 / n + frame_se^2) with Satterthwaite's df, its
+    own s^2 ~ sigma^2 chi2(n - 1) / (n - 1) averaged over on `grid` quantiles. With seeds
+    alone it is P(|t(n-1)| < t(0.975, n-1) / sqrt 2), 0.88 at 5 seeds; as the frames
+    dominate it tends to 1. With each cell's own s taken for sigma it overstates the share by
+    up to 2.5 points (tests/test_compare.py's simulation)."""
+    arrays = (np.asarray(x, np.float64) for x in (seed_sd, n_seeds, frame_se, frame_df))
+    sigma, n, frame_se, frame_df = np.broadcast_arrays(*arrays)
+    usable = (sigma > 0) & (n >= 2)
+    n = np.where(usable, n, 2.0)[..., None]
+    a = (np.where(usable, sigma, 1.0) ** 2)[..., None] / n
+    b, df_b = (frame_se**2)[..., None], frame_df[..., None]
+    q = (np.arange(grid) + 0.5) / grid
+    seed_var = a * stats.chi2.ppf(q, n - 1) / (n - 1)  # this run's s^2 / n, on its quantiles
+    df = (seed_var + b) ** 2 / (seed_var**2 / (n - 1) + b**2 / df_b)
+    halves = stats.t.ppf((1 + LEVEL) / 2, df) * np.sqrt(seed_var + b)
+    inside = np.mean(2 * stats.norm.cdf(halves / np.sqrt(2 * a)) - 1, axis=-1)
+    return np.where(usable, inside, 1.0)
+
+
 def unbias(n_units: int, n_folds: int) -> float:
     """The bootstrap variance of a mean of n units is (n - 1)/n of its unbiased estimate;
     stratified by fold, U/(U - folds) undoes that, pooled over the folds. It matters when the

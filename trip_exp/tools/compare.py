@@ -8,7 +8,8 @@ both, and the tests of a rerun (docs/reproducibility.md):
   digests in the `dvc.lock` beside each folder;
 - by design: how many verdicts are identical, whether any claim moved between two decisive
   verdicts (supported, contradicted, equivalent), and how many of B's cell means lie inside
-  A's 95 % intervals.
+  A's 95 % intervals, beside the share expected if B were another draw of A's design on the
+  same test frames (`expected_inside`; a simulation test checks it).
 Exit 0, or 2 naming a folder that has no `metrics.json` or `claims.csv`.
 """
 
@@ -21,6 +22,7 @@ import sys
 from itertools import permutations
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from trip_exp.errors import USER_EXIT, UserError
@@ -80,6 +82,39 @@ def inside_intervals(a: Path, b: Path) -> tuple[int, int]:
     return inside, total
 
 
+def expected_inside(a: Path) -> float | None:
+    """The share of another run's cell means expected inside A's 95 % intervals if that run
+    were another draw of A's design (new seeds, the same test frames), from A's per-seed
+    values (`per_seed.csv`) and its intervals' frame parts (`metrics.json`), each cell's seed
+    sd taken as its truth (`report.intervals.another_draw_inside`). None for results made
+    before the frame parts were written."""
+    path = a / "per_seed.csv"
+    if not path.is_file():
+        return None
+    from trip_exp.report.intervals import another_draw_inside
+
+    values: dict[tuple[str, str, str], list[float]] = {}
+    with path.open() as f:
+        for row in csv.DictReader(f):
+            key = (row["table"], row["approach"], row["metric"])
+            values.setdefault(key, []).append(float(row["value"]))
+    tables = json.loads((a / "metrics.json").read_text())
+    sds, ns, frame_ses, frame_dfs = [], [], [], []
+    for numeral, table in (("I", "table1"), ("II", "table2")):
+        for name, row in tables.get(table, {}).items():
+            for key in row:
+                frame_se, seeds = row.get(f"{key}_frame_se"), values.get((numeral, name, key), [])
+                if frame_se is None or len(seeds) < 2:
+                    continue
+                sds.append(float(np.std(seeds, ddof=1)))
+                ns.append(len(seeds))
+                frame_ses.append(frame_se)
+                frame_dfs.append(row["frame_df"])
+    if not sds:
+        return None
+    return float(np.mean(another_draw_inside(sds, ns, frame_ses, frame_dfs)))
+
+
 def read(folder: Path) -> tuple[dict, dict]:
     """({approach: F1}, {claim: row of claims.csv}) of a results folder."""
     metrics, claims = folder / "metrics.json", folder / "claims.csv"
@@ -128,10 +163,12 @@ def compare(a: Path, b: Path) -> tuple[str, dict]:
     nets_a, nets_b = net_digests(a), net_digests(b)
     nets_differ = sorted(k for k in nets_a if k in nets_b and nets_a[k] != nets_b[k])
     inside, cells = inside_intervals(a, b)
+    expected = expected_inside(a)
     summary = {
         "identical": same, "judged": len(shared), "opposite": opposite, "f1_moves": moves,
         "files_differ": differ, "files_compared": compared, "nets_differ": nets_differ,
         "nets_compared": len(set(nets_a) & set(nets_b)), "inside": inside, "cells": cells,
+        "expected_inside": expected,
     }  # fmt: skip
     spread = f"{min(moves):+.1f} to {max(moves):+.1f}" if moves else "none compared"
     mean_abs = sum(abs(m) for m in moves) / len(moves) if moves else 0.0
@@ -141,7 +178,13 @@ def compare(a: Path, b: Path) -> tuple[str, dict]:
         f"F1 moved {spread} points (mean absolute {mean_abs:.1f}); {same} of {len(shared)} "
         f"verdicts identical; between decisive verdicts: "
         + (", ".join(opposite) if opposite else "none")
-        + f"; {inside} of {cells} cell means of B inside A's 95 % intervals.",
+        + f"; {inside} of {cells} cell means of B inside A's 95 % intervals"
+        + (f" ({100 * inside / cells:.0f} %)" if cells else "")
+        + (
+            f", {100 * expected:.0f} % expected for another draw of A's design on the same frames."
+            if expected is not None
+            else "."
+        ),
         f"{bits}: {compared - len(differ)} of {compared} files identical but run ids"
         + (f" (differ: {', '.join(differ)})" if differ else "")
         + f"; {summary['nets_compared'] - len(nets_differ)} of {summary['nets_compared']} "
