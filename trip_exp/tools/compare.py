@@ -66,10 +66,11 @@ def net_digests(results: Path) -> dict[str, str]:
     }
 
 
-def inside_intervals(a: Path, b: Path) -> tuple[int, int]:
-    """How many of B's cell means lie inside A's 95 % intervals, of the cells both have."""
+def inside_intervals(a: Path, b: Path) -> tuple[int, list[tuple[str, str, str]]]:
+    """How many of B's cell means lie inside A's 95 % intervals, and the cells both have
+    ((table, approach, metric))."""
     ta, tb = (json.loads((x / "metrics.json").read_text()) for x in (a, b))
-    inside = total = 0
+    inside, cells = 0, []
     for table in ("table1", "table2"):
         for name, row in ta.get(table, {}).items():
             other = tb.get(table, {}).get(name, {})
@@ -77,14 +78,14 @@ def inside_intervals(a: Path, b: Path) -> tuple[int, int]:
                 low, high = row.get(f"{key}_ci95_low"), row.get(f"{key}_ci95_high")
                 if low is None or high is None or other.get(key) is None:
                     continue
-                total += 1
+                cells.append((table, name, key))
                 inside += low <= other[key] <= high
-    return inside, total
+    return inside, cells
 
 
-def expected_inside(a: Path) -> float | None:
-    """The share of another run's cell means expected inside A's 95 % intervals if that run
-    were another draw of A's design (new seeds, the same test frames), from A's per-seed
+def expected_inside(a: Path, cells: list[tuple[str, str, str]]) -> float | None:
+    """The share of another run's means of `cells` expected inside A's 95 % intervals if that
+    run were another draw of A's design (new seeds, the same test frames), from A's per-seed
     values (`per_seed.csv`) and its intervals' frame parts (`metrics.json`), each cell's seed
     sd taken as its truth (`report.intervals.another_draw_inside`). None for results made
     before the frame parts were written."""
@@ -100,16 +101,15 @@ def expected_inside(a: Path) -> float | None:
             values.setdefault(key, []).append(float(row["value"]))
     tables = json.loads((a / "metrics.json").read_text())
     sds, ns, frame_ses, frame_dfs = [], [], [], []
-    for numeral, table in (("I", "table1"), ("II", "table2")):
-        for name, row in tables.get(table, {}).items():
-            for key in row:
-                frame_se, seeds = row.get(f"{key}_frame_se"), values.get((numeral, name, key), [])
-                if frame_se is None or len(seeds) < 2:
-                    continue
-                sds.append(float(np.std(seeds, ddof=1)))
-                ns.append(len(seeds))
-                frame_ses.append(frame_se)
-                frame_dfs.append(row["frame_df"])
+    for table, name, key in cells:
+        row, numeral = tables[table][name], "I" if table == "table1" else "II"
+        frame_se, seeds = row.get(f"{key}_frame_se"), values.get((numeral, name, key), [])
+        if frame_se is None or len(seeds) < 2:
+            return None  # every compared cell, or no figure
+        sds.append(float(np.std(seeds, ddof=1)))
+        ns.append(len(seeds))
+        frame_ses.append(frame_se)
+        frame_dfs.append(row["frame_df"])
     if not sds:
         return None
     return float(np.mean(another_draw_inside(sds, ns, frame_ses, frame_dfs)))
@@ -162,8 +162,8 @@ def compare(a: Path, b: Path) -> tuple[str, dict]:
     differ, compared = differing_files(a, b)
     nets_a, nets_b = net_digests(a), net_digests(b)
     nets_differ = sorted(k for k in nets_a if k in nets_b and nets_a[k] != nets_b[k])
-    inside, cells = inside_intervals(a, b)
-    expected = expected_inside(a)
+    inside, compared_cells = inside_intervals(a, b)
+    cells, expected = len(compared_cells), expected_inside(a, compared_cells)
     summary = {
         "identical": same, "judged": len(shared), "opposite": opposite, "f1_moves": moves,
         "files_differ": differ, "files_compared": compared, "nets_differ": nets_differ,
