@@ -35,3 +35,37 @@ for draw in ${DRAWS//,/ }; do
   python -m trip_exp.report --experiment "starting-nets-draw$draw" --out "$OUT/report-draw$draw"
   python -m trip_exp.tools.compare results "$OUT/report-draw$draw" | tee "$OUT/compare-draw$draw.md"
 done
+
+# Each cell's mean at every draw (draw 0: the committed results), the seeds' sd within a draw
+# and the sd between draws' means beyond what the seeds explain (one-way random effects:
+# var(draw means) - mean(seed variance) / n, floored at 0).
+python - "$OUT" "$DRAWS" <<'PY'
+import csv, sys
+from pathlib import Path
+import numpy as np
+out, draws = Path(sys.argv[1]), sys.argv[2].split(",")
+folders = [Path("results")] + [out / f"report-draw{d}" for d in draws]
+def per_seed(folder):
+    values = {}
+    for r in csv.DictReader((folder / "per_seed.csv").open()):
+        values.setdefault((r["table"], r["approach"], r["metric"]), []).append(float(r["value"]))
+    return values
+tables = [per_seed(f) for f in folders]
+print("\n| cell | " + " | ".join(f"draw {i}" for i in ["0", *draws]) + " | seed sd | sd between draws |")
+print("|---|" + "---:|" * (len(folders) + 2))
+for key in sorted(k for k in tables[1] if k[2] in ("f1", "trip_iou") and k[0] == "I"):
+    seeds = [t[key] for t in tables if key in t]
+    means, n = np.array([np.mean(s) for s in seeds]), len(seeds[0])
+    within = np.mean([np.var(s, ddof=1) for s in seeds])
+    between = max(np.var(means, ddof=1) - within / n, 0.0) ** 0.5
+    print(f"| {key[1]} {key[2]} | " + " | ".join(f"{m:.1f}" for m in means)
+          + f" | {within ** 0.5:.1f} | {between:.1f} |")
+claims = [{r["id"]: r for r in csv.DictReader((f / "claims.csv").open())} for f in folders]
+print("\n| claim | " + " | ".join(f"draw {i}" for i in ["0", *draws]) + " |")
+print("|---|" + "---|" * len(folders))
+for cid in claims[0]:
+    if all(c[cid]["ours"] for c in claims):
+        cells = [f"{float(c[cid]['ours']):+.2f} [{float(c[cid]['ci_low']):+.2f}, "
+                 f"{float(c[cid]['ci_high']):+.2f}] {c[cid]['verdict']}" for c in claims]
+        print(f"| {cid} | " + " | ".join(cells) + " |")
+PY

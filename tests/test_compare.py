@@ -161,3 +161,17 @@ def test_results_without_frame_parts_expect_nothing(tmp_path):
     a = write_draw(tmp_path / "a", {"x": 30.0}, seeds={"x": [29.0, 31.0]})
     text, summary = compare(a, a)
     assert summary["expected_inside"] is None and "expected" not in text
+
+
+def test_a_claim_that_did_not_run_reads_as_such(tmp_path):
+    """A results folder of some approaches only (scripts/starting_nets.sh) has claims with no
+    value: they read "not run", not a traceback."""
+    a = results(tmp_path / "a", {"none-rgb": 27.4}, {"x": "supported"})
+    b = results(tmp_path / "b", {"none-rgb": 28.0}, {"x": "not run"})
+    with (b / "claims.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, FIELDS)
+        w.writeheader()
+        w.writerow({"id": "x", "ours": "", "ci_low": "", "ci_high": "", "verdict": "not run"})
+    text, summary = compare(a, b)
+    assert "| x | +1.00 [-1.00, +2.00] supported | not run |" in text
+    assert summary["identical"] == 0

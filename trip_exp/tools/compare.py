@@ -135,6 +135,8 @@ def read(folder: Path) -> tuple[dict, dict]:
 
 
 def verdict(row: dict) -> str:
+    if not row.get("ours"):  # a claim whose approaches did not run ("not run")
+        return row["verdict"]
     if not row.get("ci_low") or not row.get("ci_high"):  # a claim with no interval (`wins`)
         return f"{float(row['ours']):+.2f} {row['verdict']}"
     low, high = float(row["ci_low"]), float(row["ci_high"])
