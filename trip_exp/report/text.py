@@ -13,8 +13,8 @@ from .evidence import LEARNED_RATIO, THRESHOLD
 from .tables import Row
 
 INTERVAL_SENTENCE = (
-    "95 % interval for the expected value over training seeds and test frames (t interval, "
-    "Satterthwaite df; seeds' and frames' variance)"
+    "95 % interval for the expected value over training seeds and test frames, the starting "
+    "nets held fixed (t interval, Satterthwaite df; seeds' and frames' variance)"
 )
 
 
