@@ -45,7 +45,7 @@ stages:
     # and depth FCN-32s beside it. One stage, so no core waits between them; the experiment
     # stages read the nets' files, so a change to one net's code reruns this stage but only the
     # stages whose net's bytes changed. It runs on the CPU at `pretrain_kernels`, not
-    # `kernels`: the nets are the experiments' inputs, the same bytes on any x86-64 machine.
+    # `kernels`: the nets are the experiments' inputs, the same bytes on any AVX2 machine.
     cmd: >-
       TRIP_EXP_KERNELS=${pretrain_kernels} python -m trip_exp.pretraining -m net=tripnet,rgb,hha,d profile=${profile}
       out_dir=data/pretrained tracking.experiment=dvc-pretrain-${profile} ${launch} train.device=cpu

@@ -3,16 +3,16 @@
 # committed 5 seeds) fine-tuned again from other starting nets, pretrained like the committed
 # ones but at another pretraining seed (other rooms, other initialisation), and compared with
 # the committed results by `trip_exp.tools.compare`. The committed nets are draw 0; this
-# makes draws 1.. (docs/reproducibility.md, "Other starting nets").
+# makes draws 1.. (docs/evidence.md, "Other starting nets").
 #
-#   bash scripts/starting_nets.sh            # draws 1 and 2, about 25 min on 2 cores
+#   bash scripts/starting_nets.sh            # draws 1 and 2, about 32 min on 2 cores
 #   DRAWS=1 bash scripts/starting_nets.sh    # one draw
 #
-# Everything goes under $OUT (default ./starting_nets): the nets, an MLflow store, each draw's
-# report (its per_seed.csv, tables, claims) and compare.md. Nothing in the project changes.
+# Everything goes under $OUT (default .cache/starting_nets, git-ignored): the nets, an MLflow
+# store, each draw's report (its per_seed.csv, tables, claims) and compare-draw<k>.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT="$(realpath -m "${OUT:-starting_nets}")"
+OUT="$(realpath -m "${OUT:-.cache/starting_nets}")"
 DRAWS="${DRAWS:-1,2}"
 mkdir -p "$OUT"
 export MLFLOW_TRACKING_URI="sqlite:///$OUT/mlflow.db"

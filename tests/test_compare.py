@@ -39,7 +39,7 @@ def test_counts_identical_verdicts_and_names_a_flip(tmp_path):
     assert summary["identical"] == 1 and summary["judged"] == 3
     assert summary["opposite"] == ["z"]
     assert [round(m, 1) for m in summary["f1_moves"]] == [-2.4, 1.5]
-    assert "| table1:none-rgb | 27.4 | 25.0 | -2.4 |" in text
+    assert "| table1:none-rgb | 27.40 | 25.00 | -2.40 |" in text
     assert "1 of 3 verdicts identical; between decisive verdicts: z" in text
 
 
@@ -69,7 +69,7 @@ def test_bit_for_bit_masks_run_ids_only_and_reads_the_nets_from_dvc_lock(tmp_pat
     ]  # the verdict; table1.md differs in its id only
     assert summary["nets_differ"] == [] and summary["nets_compared"] == 1
     assert (summary["inside"], summary["cells"]) == (1, 1) and summary["opposite"] == ["c"]
-    assert "not bit for bit: 2 of 3 files identical but run ids (differ: claims.csv)" in text
+    assert "not bit for bit: 2 of 3 files identical except for run ids (differ: claims.csv)" in text
     (runs[1] / "dvc.lock").write_text(json.dumps({"stages": {"p": {"outs": [
         {"path": "data/pretrained/rgb.pt", "md5": "bb"}]}}}))  # fmt: skip
     assert compare(a, b)[1]["nets_differ"] == ["data/pretrained/rgb.pt"]

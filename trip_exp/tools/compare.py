@@ -146,12 +146,14 @@ def verdict(row: dict) -> str:
 def compare(a: Path, b: Path) -> tuple[str, dict]:
     """The Markdown report and its summary ({identical, judged, opposite, f1_moves})."""
     (f1_a, claims_a), (f1_b, claims_b) = read(a), read(b)
-    lines = [f"| approach | F1 {a} | F1 {b} | difference |", "|---|---:|---:|---:|"]
+    lines = [f"A: {a}, B: {b}", ""]
+    lines += [f"| approach | F1 {a} | F1 {b} | difference |", "|---|---:|---:|---:|"]
     moves = []
     for name in f1_a:
         if name in f1_b:
             moves.append(f1_b[name] - f1_a[name])
-            lines.append(f"| {name} | {f1_a[name]:.1f} | {f1_b[name]:.1f} | {moves[-1]:+.1f} |")
+            # metrics.json's two decimals as they are: rounding them to one would round twice
+            lines.append(f"| {name} | {f1_a[name]:.2f} | {f1_b[name]:.2f} | {moves[-1]:+.2f} |")
     lines += ["", f"| claim | {a} | {b} |", "|---|---|---|"]
     same, opposite = 0, []
     shared = [c for c in claims_a if c in claims_b]
@@ -183,11 +185,12 @@ def compare(a: Path, b: Path) -> tuple[str, dict]:
         + f"; {inside} of {cells} cell means of B inside A's 95 % intervals"
         + (f" ({100 * inside / cells:.0f} %)" if cells else "")
         + (
-            f", {100 * expected:.0f} % expected for another draw of A's design on the same frames."
+            f", {100 * expected:.0f} % expected for another draw of A's design on the same frames"
+            " (more than 95 %: the frames' error is shared, only the seeds' differs)."
             if expected is not None
             else "."
         ),
-        f"{bits}: {compared - len(differ)} of {compared} files identical but run ids"
+        f"{bits}: {compared - len(differ)} of {compared} files identical except for run ids"
         + (f" (differ: {', '.join(differ)})" if differ else "")
         + f"; {summary['nets_compared'] - len(nets_differ)} of {summary['nets_compared']} "
         "pretrained nets identical (dvc.lock)"

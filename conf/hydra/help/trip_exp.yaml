@@ -4,7 +4,8 @@ header: |
   trip_exp: one approach of "Multi-Modal Trip Hazard Affordance Detection On Construction
   Sites" (McMahon et al., RA-L 2017) over its cross-validation folds, tracked in MLflow.
   An approach is a fusion (the fusion group below; the paper's are none, early, mid,
-  late_overlay, late_prop) of colour with a modality (d: raw depth, hha: HHA); fusion=none takes one modality alone (rgb, d or hha).
+  late_overlay, late_prop) of colour with a modality (d: raw depth, hha: HHA); fusion=none
+  takes one modality alone (rgb, d or hha).
   Each job is an MLflow run with one child run per fold; a repeated job whose config, data,
   code and starting weights are unchanged is skipped (resume=false reruns it).
 footer: |
@@ -16,7 +17,7 @@ footer: |
            approach 1-3 min once its nets are pretrained (dvc's data/pretrained, or a warm
            cache), 4-6 min on a fresh cache (it pretrains its two nets first, ~1.5 min each);
            TripNet (model=tripnet, Table II's one fold) ~1 min, ~3-4 on a fresh cache (its AlexNet);
-           `dry_run=true` estimates a command from the runs you made
+           `dry_run=true` estimates a command from your runs (else the measured rates shipped)
     paper  the paper's setting: 540 x 960, VGG16 at width 1, Caffe SGD; needs a GPU and the
            NYUDv2 weights (model.weights.rgb=... model.weights.hha=...); not measured here
 
