@@ -75,15 +75,17 @@ def start(cmd: list[str], cwd: Path, env: dict, uri: str, log: Path) -> subproce
 
 
 def assert_stopped(proc: subprocess.Popen, code: int, uri: str, log: Path, receipt: Path):
-    """Everything `proc` started is gone within 10 s of the signal, and nothing looks done."""
+    """Everything `proc` started is gone within 20 s of the signal, and nothing looks done.
+    (10 s held alone; in the fast suite, beside the other xdist worker on 2 cores, the sweep
+    process was once still ending its runs at 10 s.)"""
     sid = proc.pid
-    deadline = time.time() + 10.0
+    deadline = time.time() + 20.0
     while time.time() < deadline and session_processes(sid):
         time.sleep(0.2)
     left = session_processes(sid)
     for p in left:
         p.kill()
-    assert not left, f"alive 10 s after the signal: {[p.cmdline() for p in left]}"
+    assert not left, f"alive 20 s after the signal: {[p.cmdline() for p in left]}"
     assert proc.wait(5) == code, log.read_text()[-3000:]
     assert {r.info.status for r in runs(uri)} == {"KILLED"}, log.read_text()[-3000:]
     assert len(runs(uri, "approach")) == 2
