@@ -22,7 +22,8 @@ LAUNCH="hydra/launcher=joblib hydra.launcher.n_jobs=2 train.threads=1"  # as par
 # shellcheck disable=SC2086
 TRIP_EXP_KERNELS=avx2 python -m trip_exp.pretraining -m net=rgb,hha,d profile=cpu \
   "profile.pretrain.seed=$DRAWS" "out_dir=$OUT/nets/draw\${profile.pretrain.seed}" \
-  tracking.experiment=starting-nets-pretrain train.device=cpu $LAUNCH
+  tracking.experiment=starting-nets-pretrain train.device=cpu "hydra.sweep.dir=$OUT/multirun/pretrain" \
+  $LAUNCH
 
 for draw in ${DRAWS//,/ }; do
   nets="$OUT/nets/draw$draw"
@@ -31,7 +32,7 @@ for draw in ${DRAWS//,/ }; do
   TRIP_EXP_KERNELS=avx2 python -m trip_exp +sweep=grid_none modality=rgb,d,hha seed=0,1,2,3,4 \
     profile=cpu grid=default data.root=data/twin data.hha_root=data/hha model.init=weights \
     "model.weights.rgb=$nets/rgb.pt" "model.weights.hha=$nets/hha.pt" "model.weights.d=$nets/d.pt" \
-    "tracking.experiment=starting-nets-draw$draw" $LAUNCH
+    "tracking.experiment=starting-nets-draw$draw" "hydra.sweep.dir=$OUT/multirun/draw$draw" $LAUNCH
   python -m trip_exp.report --experiment "starting-nets-draw$draw" --out "$OUT/report-draw$draw"
   python -m trip_exp.tools.compare results "$OUT/report-draw$draw" | tee "$OUT/compare-draw$draw.md"
 done
@@ -43,14 +44,10 @@ python - "$OUT" "$DRAWS" <<'PY'
 import csv, sys
 from pathlib import Path
 import numpy as np
+from trip_exp.tools.compare import per_seed_values
 out, draws = Path(sys.argv[1]), sys.argv[2].split(",")
 folders = [Path("results")] + [out / f"report-draw{d}" for d in draws]
-def per_seed(folder):
-    values = {}
-    for r in csv.DictReader((folder / "per_seed.csv").open()):
-        values.setdefault((r["table"], r["approach"], r["metric"]), []).append(float(r["value"]))
-    return values
-tables = [per_seed(f) for f in folders]
+tables = [per_seed_values(f) for f in folders]
 print("\n| cell | " + " | ".join(f"draw {i}" for i in ["0", *draws]) + " | seed sd | sd between draws |")
 print("|---|" + "---:|" * (len(folders) + 2))
 for key in sorted(k for k in tables[1] if k[2] in ("f1", "trip_iou") and k[0] == "I"):

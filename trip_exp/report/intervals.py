@@ -27,11 +27,15 @@ POWER = 0.80
 BATCHES = 20  # the resamples split into this many batches for the ends' Monte Carlo error
 
 
-def satterthwaite(a: float, df_a: float, b: float, df_b: float) -> float:
+def satterthwaite(a, df_a, b, df_b):
     """Degrees of freedom of a + b, two independent variance estimates with df_a and df_b
-    (a component with df 0 is not measured and must be 0). inf when both are 0."""
-    den = (a * a / df_a if df_a > 0 else 0.0) + (b * b / df_b if df_b > 0 else 0.0)
-    return math.inf if den <= 0 else (a + b) ** 2 / den
+    (a component with df 0 is not measured and must be 0). inf when both are 0. Elementwise
+    over arrays; a float for scalars."""
+    a, df_a, b, df_b = (np.asarray(x, np.float64) for x in (a, df_a, b, df_b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = np.where(df_a > 0, a * a / df_a, 0.0) + np.where(df_b > 0, b * b / df_b, 0.0)
+        df = np.where(den > 0, (a + b) ** 2 / den, math.inf)
+    return float(df) if df.ndim == 0 else df
 
 
 def t_quantile(p: float, df: float) -> float:
@@ -120,7 +124,7 @@ def another_draw_inside(seed_sd, n_seeds, frame_se, frame_df, grid: int = 200) -
     b, df_b = (frame_se**2)[..., None], frame_df[..., None]
     q = (np.arange(grid) + 0.5) / grid
     seed_var = a * stats.chi2.ppf(q, n - 1) / (n - 1)  # this run's s^2 / n, on its quantiles
-    df = (seed_var + b) ** 2 / (seed_var**2 / (n - 1) + b**2 / df_b)
+    df = satterthwaite(seed_var, n - 1, b, df_b)
     halves = stats.t.ppf((1 + LEVEL) / 2, df) * np.sqrt(seed_var + b)
     inside = np.mean(2 * stats.norm.cdf(halves / np.sqrt(2 * a)) - 1, axis=-1)
     return np.where(usable, inside, 1.0)

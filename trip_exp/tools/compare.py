@@ -83,22 +83,27 @@ def inside_intervals(a: Path, b: Path) -> tuple[int, list[tuple[str, str, str]]]
     return inside, cells
 
 
+def per_seed_values(folder: Path) -> dict[tuple[str, str, str], list[float]]:
+    """A results folder's `per_seed.csv`: (table, approach, metric) -> the value at each seed."""
+    values: dict[tuple[str, str, str], list[float]] = {}
+    with (folder / "per_seed.csv").open() as f:
+        for row in csv.DictReader(f):
+            key = (row["table"], row["approach"], row["metric"])
+            values.setdefault(key, []).append(float(row["value"]))
+    return values
+
+
 def expected_inside(a: Path, cells: list[tuple[str, str, str]]) -> float | None:
     """The share of another run's means of `cells` expected inside A's 95 % intervals if that
     run were another draw of A's design (new seeds, the same test frames), from A's per-seed
     values (`per_seed.csv`) and its intervals' frame parts (`metrics.json`), each cell's seed
     sd taken as its truth (`report.intervals.another_draw_inside`). None for results made
     before the frame parts were written."""
-    path = a / "per_seed.csv"
-    if not path.is_file():
+    if not (a / "per_seed.csv").is_file():
         return None
     from trip_exp.report.intervals import another_draw_inside
 
-    values: dict[tuple[str, str, str], list[float]] = {}
-    with path.open() as f:
-        for row in csv.DictReader(f):
-            key = (row["table"], row["approach"], row["metric"])
-            values.setdefault(key, []).append(float(row["value"]))
+    values = per_seed_values(a)
     tables = json.loads((a / "metrics.json").read_text())
     sds, ns, frame_ses, frame_dfs = [], [], [], []
     for table, name, key in cells:
