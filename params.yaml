@@ -8,14 +8,15 @@ seeds: 0,1,2,3,4
 data_seed: 0          # the synthetic twin (data stage)
 floor_limit_m: 1.9    # HHA_2: the floor at most this far below the camera (docs/facts.md §6)
 # The SIMD level of every library's kernels (trip_exp/kernels.py): avx2, which any x86-64 CPU
-# since 2013 runs with the same bits (Intel or AMD: MKL_CBWR pins MKL's code path too), or
-# native (each library at the CPU's widest: faster on AVX-512, other fine-tuned nets).
+# with AVX2 runs with the same bits (Intel or AMD: MKL_CBWR=COMPATIBLE, MKL's one branch both
+# vendors run; scripts/other_cpus.sh), or native (each library at the CPU's widest: faster on
+# AVX-512, other fine-tuned nets).
 kernels: avx2
 # The level the pretrained nets are made at, whatever `kernels` says, and always on the CPU:
 # they are every experiment's inputs (the stand-in for the paper's NYUDv2 nets, which every
 # reproduction starts from as the same files), like the twin's bytes, not its results; so a
 # run at other kernels (or on a GPU) fine-tunes from the same nets (the same bytes on every
-# AVX2 machine checked so far: docs/reproducibility.md).
+# AVX2 CPU checked, real and emulated: docs/reproducibility.md).
 pretrain_kernels: avx2
 jobs: 2               # worker processes of the data and hha stages (not part of any result)
 # Each approach's sweep (below) at `default`: its default point only (the cpu profile: one job

@@ -1,8 +1,10 @@
 """What pinning the kernels' SIMD level costs (trip_exp/kernels.py): seconds per fine-tuning
 step of the cpu profile's colour net on the fast path, 1 thread, at the CPU's widest level
-(`native`), at AVX2 without MKL's code-path pin, and at the pipeline's level (AVX2 with
-`MKL_CBWR=AVX2`), each in a fresh process, taking turns for `--repeats` rounds; the best round
-of each, and its worst as spread. The step is `benchmarks/train.py`'s worker.
+(`native`), at AVX2 without MKL's code-path pin (MKL's own pick: on an AMD CPU the same as
+asking for its AVX2 branch, which only Intel CPUs run), and at the pipeline's level (AVX2 with
+`MKL_CBWR=COMPATIBLE`, MKL's branch for every vendor), each in a fresh process, taking turns
+for `--repeats` rounds; the best round of each, and its worst as spread. The step is
+`benchmarks/train.py`'s worker.
 
     python benchmarks/kernels.py              # about 1 minute on 2 cores
 """

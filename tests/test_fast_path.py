@@ -11,12 +11,13 @@ import torch
 from helpers import composed
 from test_stacked import config as train_config
 from test_stacked import frames
+from torch.utils._python_dispatch import TorchDispatchMode
 
 from trip_exp.approaches import build_model, get, input_channels
 from trip_exp.config import options
 from trip_exp.models import FCN32s, place, set_fast_path
 from trip_exp.models.margins import PAD, adjust, axis_plan
-from trip_exp.models.vgg_fcn import BLOCK_SHAPES, Upscore
+from trip_exp.models.vgg_fcn import BLOCK_SHAPES, CONV_LAYERS, Upscore
 from trip_exp.pretraining.pretrain import spec
 from trip_exp.training.loop import TrainSettings, train
 
@@ -82,19 +83,27 @@ def test_trimmed_margins_are_exact_for_every_frame_size():
             torch.testing.assert_close(fast, plain, rtol=1e-12, atol=1e-12, msg=f"height {h}")
 
 
+class ConvInputs(TorchDispatchMode):
+    """The spatial shapes of every convolution's input, in call order."""
+
+    def __enter__(self):
+        self.shapes = []
+        super().__enter__()
+        return self.shapes
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if func in (torch.ops.aten.convolution.default, torch.ops.aten.mkldnn_convolution.default):
+            self.shapes.append(tuple(args[0].shape[-2:]))
+        return func(*args, **(kwargs or {}))
+
+
 def test_the_margins_are_trimmed_where_they_cost_most():
     """At the cpu profile's 135 x 240 the first block works on 147 x 254 maps, not 333 x 438,
     and the full maps are back before block 4, where the frame's reach meets the border's."""
     net = FCN32s(3, 1 / 32)
-    seen = {}
-
-    def record(module, inputs, output):
-        seen[module] = tuple(inputs[0].shape[-2:])
-
-    for name in ("conv1_2", "conv2_2", "conv3_3", "conv4_1"):
-        getattr(net, name).register_forward_hook(record)
-    with torch.no_grad():
+    with torch.no_grad(), ConvInputs() as shapes:  # the fast path calls some convs directly
         net(torch.randn(1, 3, 135, 240))
+    seen = dict(zip((getattr(net, name) for name in CONV_LAYERS), shapes, strict=True))
     assert seen[net.conv1_2] == (147, 254)
     assert seen[net.conv2_2] == (85, 139)  # full: 167 x 219
     assert seen[net.conv3_3] == (60, 86)  # full: 84 x 110

@@ -38,7 +38,7 @@ def probe(level: str | None, before: str = "", **extra) -> dict:
 def test_the_default_pins_avx2_and_records_it():
     got = probe(None)
     if kernels.runnable("avx2"):
-        assert got == {"aten": "AVX2", "level": "avx2", "mkl": "AVX2", "onednn": "AVX2"}
+        assert got == {"aten": "AVX2", "level": "avx2", "mkl": "COMPATIBLE", "onednn": "AVX2"}
     else:  # another architecture: nothing pinned, the record names what it ran at
         assert got["mkl"] == "auto" and got["onednn"] is None
 
@@ -50,8 +50,23 @@ def test_native_leaves_every_library_at_the_cpus_widest():
 
 
 def test_a_variable_the_user_set_wins():
-    got = probe(None, MKL_CBWR="COMPATIBLE")
-    assert got["mkl"] == "COMPATIBLE"
+    got = probe(None, MKL_CBWR="AUTO")
+    assert got["mkl"] == "AUTO"
+
+
+def test_mkl_runs_the_pinned_branch_on_this_cpu():
+    """MKL may run another branch than the one asked for: `MKL_CBWR=AVX2` falls back to AUTO
+    on AMD CPUs, whose sums are not an Intel CPU's. Its own log says which it ran."""
+    if not kernels.runnable("avx2"):
+        return  # nothing pinned here (test_the_default_pins_avx2_and_records_it)
+    env = {k: v for k, v in os.environ.items() if k not in kernels.PINS["avx2"]}
+    env |= {"MKL_VERBOSE": "1"}
+    env.pop(kernels.VARIABLE, None)
+    code = "import trip_exp, torch; torch.ones(8, 8) @ torch.ones(8, 8)"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    ran = {word for word in out.stdout.split() if word.startswith("CNR:")}
+    assert ran == {"CNR:COMPATIBLE"}, ran
 
 
 def test_nothing_is_pinned_once_a_library_is_loaded():

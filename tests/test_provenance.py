@@ -99,7 +99,7 @@ def test_a_run_at_another_thread_count_or_kernel_level_is_another_run(tmp_path, 
     monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")
     assert provenance.resume_key(composed("train.threads=1"), [data]) != one
     monkeypatch.delenv("ATEN_CPU_CAPABILITY")
-    monkeypatch.setenv("MKL_CBWR", "COMPATIBLE")  # MKL's code path: another sum order
+    monkeypatch.setenv("MKL_CBWR", "AUTO")  # MKL's code path: another sum order
     assert provenance.resume_key(composed("train.threads=1"), [data]) != one
     monkeypatch.delenv("MKL_CBWR")
     lock = tmp_path / "requirements.lock"

@@ -2,13 +2,15 @@
 
 A net's bits depend on which kernels its sums ran in (a wider vector adds in another order,
 and MKL picks its own code path per CPU vendor), so results made on an AVX-512 CPU are not an
-AVX2 CPU's. `trip_exp/__init__.py` calls `pin()` before numpy, OpenCV or torch is imported,
-so every entry point (`python -m trip_exp`, `.pretraining`, `.data`) and the processes its
-launcher spawns run at the level `TRIP_EXP_KERNELS` names: `avx2` (the default, and what
-the committed results were made at: any x86-64 CPU since 2013, Intel or AMD, gives the same
-bits) or `native` (each library at the CPU's widest; faster on AVX-512, other bits).
-A variable the user set wins over the pin's. Pinning is all or nothing: when a library is
-already loaded (trip_exp imported after numpy in a notebook) nothing is pinned, and
+AVX2 CPU's, nor an Intel CPU's an AMD one's unless MKL runs a branch both vendors run.
+`trip_exp/__init__.py` calls `pin()` before numpy, OpenCV or torch is imported, so every
+entry point (`python -m trip_exp`, `.pretraining`, `.data`) and the processes its launcher
+spawns run at the level `TRIP_EXP_KERNELS` names: `avx2` (the default, and what the
+committed results were made at: any x86-64 CPU with AVX2, Intel or AMD, gives the same bits;
+`scripts/other_cpus.sh` checks it on emulated CPUs of both vendors) or `native` (each
+library at the CPU's widest; faster on AVX-512, other bits). A variable the user set wins
+over the pin's. Pinning is all or nothing: when a library is already loaded (trip_exp
+imported after numpy in a notebook) nothing is pinned, and
 `tracking.environment.kernel_level` records the level the process really runs at.
 """
 
@@ -27,7 +29,11 @@ PINS = {
         "ONEDNN_MAX_CPU_ISA": "AVX2",
         "ATEN_CPU_CAPABILITY": "avx2",
         "MKL_ENABLE_INSTRUCTIONS": "AVX2",
-        "MKL_CBWR": "AVX2",  # Intel's AVX2 code path on AMD CPUs too: the same bits on both
+        # MKL's only branch that Intel and AMD CPUs both run: its AVX2 branch is Intel's alone
+        # (on AMD MKL falls back to AUTO, its own pick, and the sums differ from an Intel
+        # CPU's: MKL_VERBOSE says "CNR:AUTO"; emulated, scripts/other_cpus.sh). SSE2 GEMMs,
+        # the price of the same bits on both vendors (docs/reproducibility.md).
+        "MKL_CBWR": "COMPATIBLE",
         "OPENBLAS_CORETYPE": "Haswell",
     },
     "native": {},

@@ -87,19 +87,70 @@ HEAD_LAYERS = ("fc6", "fc7", "score_fr")
 
 def conv_by_matmul(conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
     """An unpadded stride-1 convolution as one matmul of its patches: fc6 is a 7x7 convolution
-    on a few dozen pixels, whose weight gradient oneDNN computes slowly (benchmarks/train.py).
-    Reads an NCHW weight (see `place`) without copying it."""
+    on a few dozen pixels, whose weight gradient oneDNN's convolution computes slowly
+    (benchmarks/train.py). On the CPU the matmuls are oneDNN's (`OneDNNLinear`), elsewhere
+    torch's. Reads an NCHW weight (see `place`) without copying it."""
     kh, kw = conv.kernel_size
     n, _, h, w = x.shape
-    out = conv.weight.flatten(1) @ F.unfold(x, (kh, kw)) + conv.bias[:, None]
-    return out.view(n, conv.out_channels, h - kh + 1, w - kw + 1)
+    shape = (n, conv.out_channels, h - kh + 1, w - kw + 1)
+    cols = F.unfold(x, (kh, kw))  # n x (c kh kw) x pixels
+    if by_onednn(x):
+        rows = cols.transpose(1, 2).reshape(-1, cols.shape[1])  # (n pixels) x (c kh kw)
+        out = OneDNNLinear.apply(rows, conv.weight.flatten(1), conv.bias)
+        return out.view(n, -1, conv.out_channels).transpose(1, 2).reshape(shape)
+    out = conv.weight.flatten(1) @ cols + conv.bias[:, None]
+    return out.view(shape)
+
+
+class OneDNNLinear(torch.autograd.Function):
+    """`x @ weight.T + bias` and its gradients in oneDNN's inner product on the CPU, not MKL's
+    GEMM: at the pinned level MKL runs its SSE2 branch (kernels.py), which for the head's
+    shapes is twice as slow, while oneDNN picks its kernels by instruction set alone (the
+    same bits on Intel and AMD: scripts/other_cpus.sh)."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias):
+        ctx.save_for_backward(x, weight)
+        return _inner_product(x, weight, bias)
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, weight = ctx.saved_tensors
+        grad = grad.contiguous()
+        grad_x = _inner_product(grad, weight.t(), None) if ctx.needs_input_grad[0] else None
+        grad_w = _inner_product(grad.t().contiguous(), x.t().contiguous(), None)
+        return grad_x, grad_w, grad.sum(0)
+
+
+def _inner_product(x, weight, bias):
+    return torch.ops.mkldnn._linear_pointwise(x.contiguous(), weight, bias, "none", [], "")
+
+
+def by_onednn(x: torch.Tensor) -> bool:
+    """Whether a 3x3 convolution of `x` goes to oneDNN directly. ATen sends maps below 20480
+    values (block 5's at the cpu profile) to its own im2col and MKL GEMM, slower than oneDNN
+    and, at the pinned level, MKL's SSE2 branch (kernels.py); larger maps reach the same
+    oneDNN call anyway. fp32 on the CPU only: autocast, vmap and other devices keep ATen's
+    choice. The fast path's head matmuls go to oneDNN under the same condition."""
+    return (
+        x.device.type == "cpu"
+        and not torch._C._functorch.is_functorch_wrapped_tensor(x)  # vmap (stacked.py)
+        and x.dtype == torch.float32
+        and torch.backends.mkldnn.is_available()
+        and not torch.is_autocast_enabled("cpu")
+    )
 
 
 def dropout(layer: nn.Dropout, x: torch.Tensor) -> torch.Tensor:
-    """`layer` on `x` made NCHW: dropout draws its mask in memory order, so a channels-last
-    fc6 output (the plain convolution's) and an NCHW one (the fast path's matmul) would
-    otherwise drop different units for the same seed."""
-    return layer(x.contiguous())
+    """`layer` on `x` made NCHW, its mask drawn in memory order (so a channels-last fc6 output,
+    the plain convolution's, and an NCHW one, the fast path's matmul, drop the same units for
+    the same seed) from uniform draws: `nn.Dropout`'s Bernoulli draws go through MKL's random
+    streams on the CPU, three times slower for these few units, and a vendor's code path."""
+    x = x.contiguous()
+    if not layer.training or layer.p == 0:
+        return x
+    keep = torch.rand(x.shape, dtype=x.dtype, device=x.device) >= layer.p
+    return x * keep / (1 - layer.p)
 
 
 def head(net: nn.Module, conv: nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
@@ -248,6 +299,10 @@ class FCN32s(nn.Module):
             return layer(x)
         if padded:  # conv1_1 on an input that already has its (trimmed) margin
             x = F.conv2d(x, layer.weight, layer.bias)
+        elif self.fast_path and by_onednn(x):
+            x = torch.mkldnn_convolution(
+                x, layer.weight, layer.bias, layer.padding, (1, 1), (1, 1), 1
+            )
         else:
             x = layer(x)
         return getattr(self, name.replace("conv", "relu"))(x)
