@@ -90,7 +90,11 @@ def input_size(cfg) -> tuple[int, int]:
 
 
 def flops_per_step(profile: str, mode: str = "plain") -> float:
-    """FLOPs of one training step of one net (forward and backward), counted by torch."""
+    """FLOPs of one training step of one net (forward and backward), counted by torch. Torch's
+    counter has no formula for the oneDNN calls the fast path makes on the CPU
+    (`vgg_fcn.by_onednn`), so it counts the same layers routed through ATen's own ops."""
+    from unittest import mock
+
     from torch.utils.flop_counter import FlopCounterMode
 
     from trip_exp.approaches import build_model
@@ -98,8 +102,9 @@ def flops_per_step(profile: str, mode: str = "plain") -> float:
     cfg = config(profile, mode, 1, "cpu")
     net = build_model(cfg)
     x = torch.randn(1, 3, *input_size(cfg))
-    with FlopCounterMode(display=False) as counter:
-        net(x).sum().backward()
+    with mock.patch("trip_exp.models.vgg_fcn.by_onednn", return_value=False):
+        with FlopCounterMode(display=False) as counter:
+            net(x).sum().backward()
     return float(counter.get_total_flops())
 
 
@@ -155,15 +160,27 @@ def run_workers(profile: str, mode: str, threads: int, jobs: int, device: str) -
     return {"rate": rate, "peak_mb": max(r["peak_mb"] for r in results)}
 
 
-def matmul_peak(threads: int, n: int = 2048) -> float:
+def matmul_peak(threads: int, n: int = 2048) -> tuple[float, str]:
+    """GFLOP/s of an n x n fp32 matmul and what ran it. On the CPU, oneDNN's inner product at
+    the process's kernel level: MKL's GEMM runs its SSE2 branch at the pinned level
+    (trip_exp/kernels.py), half of what the instruction set can do, and the fast path's
+    matmuls are oneDNN's."""
     torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
+    by = "torch.mm"
+    mm = torch.mm
+    if not torch.cuda.is_available() and torch.backends.mkldnn.is_available():
+        by = "oneDNN inner product"
+
+        def mm(x, y):
+            return torch.ops.mkldnn._linear_pointwise(x, y, None, "none", [], "")
+
     for _ in range(3):
-        a @ b
+        mm(a, b)
     start, reps = time.perf_counter(), 10
     for _ in range(reps):
-        a @ b
-    return 2 * n**3 * reps / (time.perf_counter() - start) / 1e9
+        mm(a, b)
+    return 2 * n**3 * reps / (time.perf_counter() - start) / 1e9, by
 
 
 def main() -> None:
@@ -193,9 +210,10 @@ def main() -> None:
     cores = os.cpu_count() or 1
     name = torch.cuda.get_device_name() if args.device.startswith("cuda") else f"{cores} cores"
     print(f"device: {args.device} ({name}), torch {torch.__version__}")
-    peaks = {t: matmul_peak(t) for t in sorted({1, min(2, cores)})}
+    measured = {t: matmul_peak(t) for t in sorted({1, min(2, cores)})}
+    peaks = {t: v for t, (v, _) in measured.items()}
     print(
-        "fp32 matmul peak: "
+        f"fp32 matmul peak ({measured[1][1]}): "
         + ", ".join(f"{v:.0f} GFLOP/s on {t} thread(s)" for t, v in peaks.items())
     )
     arrangements = [(1, 1), (2, 1), (1, 2)] if args.device == "cpu" else [(1, 1)]

@@ -4,8 +4,6 @@ rounding) for every approach and frame size, and train to the same losses."""
 
 from __future__ import annotations
 
-from functools import partial
-
 import pytest
 import torch
 from helpers import composed
@@ -83,17 +81,25 @@ def test_trimmed_margins_are_exact_for_every_frame_size():
             torch.testing.assert_close(fast, plain, rtol=1e-12, atol=1e-12, msg=f"height {h}")
 
 
+CONVOLUTIONS = (torch.ops.aten.convolution.default, torch.ops.aten.mkldnn_convolution.default)
+
+
 class ConvInputs(TorchDispatchMode):
-    """The spatial shapes of every convolution's input, in call order."""
+    """The spatial shapes (or `what` else) of every convolution's input, in call order: the
+    fast path calls some convolutions directly, past their modules' hooks."""
+
+    def __init__(self, what=lambda x: tuple(x.shape[-2:])):
+        super().__init__()
+        self.what = what
 
     def __enter__(self):
-        self.shapes = []
+        self.seen = []
         super().__enter__()
-        return self.shapes
+        return self.seen
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        if func in (torch.ops.aten.convolution.default, torch.ops.aten.mkldnn_convolution.default):
-            self.shapes.append(tuple(args[0].shape[-2:]))
+        if func in CONVOLUTIONS:
+            self.seen.append(self.what(args[0]))
         return func(*args, **(kwargs or {}))
 
 
@@ -227,10 +233,6 @@ def test_adjusted_maps_and_their_gradients_are_the_gathered_rows(fmt):
     assert checked >= 3  # blocks 2 and 3 cut, block 4 puts back
 
 
-def record_dtype(seen, amp, module, inputs, output):
-    seen.append((amp, output.dtype))
-
-
 @pytest.mark.slow  # 9 s; bf16 is not the default
 def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
     """`train.amp=true` on CPU: bf16 autocast reaches the convolutions, the losses stay near
@@ -242,10 +244,10 @@ def test_amp_trains_in_bfloat16_on_cpu_and_keys_the_pretrained_cache():
         cfg.train.amp = amp
         torch.manual_seed(0)
         net = build_model(cfg)
-        hook = net.conv3_1.register_forward_hook(partial(record_dtype, seen, amp))
         how = TrainSettings.from_config(cfg)
-        result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), how, 0, progress=False)
-        hook.remove()
+        with ConvInputs(lambda x: x.dtype) as dtypes:
+            result = train(net, frames(0, 6, [3]), frames(1, 2, [3]), how, 0, progress=False)
+        seen += [(amp, dtype) for dtype in dtypes]
         losses.append([loss for _, loss in result.train_history])
     assert {dtype for amp, dtype in seen if amp} == {torch.bfloat16}
     assert {dtype for amp, dtype in seen if not amp} == {torch.float32}

@@ -12,7 +12,7 @@ footer: |
   == Profiles (profile=...) ==
     smoke  seconds per job, for tests (tiny nets, a 60 x 96 twin)
     cpu    the default: small nets pretrained on the synthetic twin first; Tables I and II
-           at 5 seeds in 59 min 4 s on a 2-core CPU (`dvc repro --force`, 2 jobs side by
+           at 5 seeds in 46 min 21 s on a 2-core CPU (`dvc repro --force`, 2 jobs side by
            side; docs/timing.json says where and when); one
            approach 1-3 min once its nets are pretrained (dvc's data/pretrained, or a warm
            cache), 4-6 min on a fresh cache (it pretrains its two nets first, ~1.5 min each);
