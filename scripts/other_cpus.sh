@@ -2,8 +2,10 @@
 # Does another CPU give this one's bits at the pinned kernel level? Runs
 # `python -m trip_exp.tools.cpu_check` here and under qemu-user emulating each CPU model named
 # (default: an Intel Haswell and an AMD EPYC Rome, both AVX2, neither this machine's), and
-# prints which pieces agree. Needs qemu-user (Debian: apt-get install qemu-user); under
-# emulation a run takes a few minutes. Exit status 1 when any piece differs.
+# prints which pieces agree (a net's line: its weights after 3 fine-tuning steps and its
+# predictions). Needs qemu-user (Debian: apt-get install qemu-user); under emulation a run
+# takes a few minutes. `qemu-x86_64 -cpu help` lists the models. Exit status 1 when any piece
+# differs, 2 when a check cannot run (no qemu, an unknown model).
 #
 #   bash scripts/other_cpus.sh                    # Haswell EPYC-Rome
 #   bash scripts/other_cpus.sh Skylake-Client EPYC-Milan
@@ -13,11 +15,16 @@ cd "$(dirname "$0")/.."
 models=("$@")
 [ ${#models[@]} -gt 0 ] || models=(Haswell EPYC-Rome)
 command -v qemu-x86_64 >/dev/null || { echo "error: qemu-x86_64 not found (apt-get install qemu-user)" >&2; exit 2; }
+known=$(qemu-x86_64 -cpu help | awk '{print $2}' || true)  # it exits 1 after listing
+for model in "${models[@]}"; do
+  grep -qx -- "$model" <<<"$known" || { echo "error: qemu-x86_64 has no CPU model '$model' (qemu-x86_64 -cpu help lists them)" >&2; exit 2; }
+done
 python=$(python -c 'import sys; print(sys.executable)')
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 export TRIP_EXP_NO_PROGRESS=1
-echo "this machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), kernels ${TRIP_EXP_KERNELS:-avx2}"
+cpuinfo() { grep -m1 "^$1" /proc/cpuinfo | cut -d: -f2 | xargs; }
+echo "this machine: $(cpuinfo 'model name'), family $(cpuinfo 'cpu family') model $(cpuinfo 'model'), kernels ${TRIP_EXP_KERNELS:-avx2}"
 "$python" -m trip_exp.tools.cpu_check >"$out/here.json"
 for model in "${models[@]}"; do
   echo "emulating $model ..."
