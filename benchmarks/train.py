@@ -34,6 +34,8 @@ import trip_exp  # noqa: F401  pins the kernels' SIMD level before torch loads (
 # isort: split
 import torch
 
+from trip_exp.tools import cpu_check
+
 PROFILES = {"cpu": (60, 4), "paper": (3, 2)}  # iterations timed, nets stacked
 # mode: (train.channels_last, train.fast_path, stacked, train.amp). On CUDA every mode runs
 # with train.amp (`config`), so fast_path_bf16 would repeat fast_path and is left out there.
@@ -44,27 +46,6 @@ MODES = {
     "stacked": (True, True, True, False),
     "fast_path_bf16": (True, True, False, True),
 }
-
-
-def samples(n: int, size, seed: int = 0):
-    from trip_exp.data.dataset import Sample
-
-    g = torch.Generator().manual_seed(seed)
-    out = []
-    for i in range(n):
-        target = (torch.rand(size, generator=g) > 0.9).long()
-        out.append(
-            Sample(
-                ("seq", str(i)),
-                f"f{i}",
-                [torch.randn(3, *size, generator=g)],
-                target,
-                target.numpy().astype("uint8"),
-                [],
-                None,
-            )
-        )
-    return out
 
 
 def config(profile: str, mode: str, iterations: int, device: str):
@@ -118,7 +99,7 @@ def worker(profile: str, mode: str, threads: int, device: str) -> dict:
     stacked = MODES[mode][2]
     nets = k if stacked else 1
     cfg = config(profile, mode, iterations, device)
-    frames = samples(8, input_size(cfg))
+    frames = cpu_check.frames(cfg, 8)  # random frames of the profile's input size
     timed, warm = (TrainSettings.from_config(c) for c in (cfg, config(profile, mode, 2, device)))
     torch.manual_seed(0)
     models = [build_model(cfg) for _ in range(nets)]
@@ -161,26 +142,23 @@ def run_workers(profile: str, mode: str, threads: int, jobs: int, device: str) -
 
 
 def matmul_peak(threads: int, n: int = 2048) -> tuple[float, str]:
-    """GFLOP/s of an n x n fp32 matmul and what ran it. On the CPU, oneDNN's inner product at
-    the process's kernel level: MKL's GEMM runs its SSE2 branch at the pinned level
-    (trip_exp/kernels.py), half of what the instruction set can do, and the fast path's
-    matmuls are oneDNN's."""
+    """GFLOP/s of an n x n fp32 matmul and what ran it: on the CPU, oneDNN's inner product at
+    the process's kernel level, as the fast path's head runs its matmuls (`vgg_fcn.by_onednn`);
+    MKL's GEMM runs its SSE2 branch at the pinned level (trip_exp/kernels.py), half of what
+    the instruction set can do."""
+    from trip_exp.models.vgg_fcn import _inner_product, by_onednn
+
     torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
-    by = "torch.mm"
-    mm = torch.mm
-    if not torch.cuda.is_available() and torch.backends.mkldnn.is_available():
-        by = "oneDNN inner product"
-
-        def mm(x, y):
-            return torch.ops.mkldnn._linear_pointwise(x, y, None, "none", [], "")
-
+    onednn = by_onednn(a)
+    mm = (lambda x, y: _inner_product(x, y, None)) if onednn else torch.mm
     for _ in range(3):
         mm(a, b)
     start, reps = time.perf_counter(), 10
     for _ in range(reps):
         mm(a, b)
-    return 2 * n**3 * reps / (time.perf_counter() - start) / 1e9, by
+    gflops = 2 * n**3 * reps / (time.perf_counter() - start) / 1e9
+    return gflops, "oneDNN inner product" if onednn else "torch.mm"
 
 
 def main() -> None:

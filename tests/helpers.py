@@ -4,6 +4,7 @@ server and UI started in subprocesses. Imported by the tests; conftest.py holds 
 from __future__ import annotations
 
 import itertools
+import os
 import zlib
 from pathlib import Path
 
@@ -213,3 +214,13 @@ def composed(*overrides):
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose("config", ["profile=smoke", "model.init=msra", *overrides])
+
+
+def unpinned_environment(**extra: str) -> dict[str, str]:
+    """This process's environment without trip_exp's kernel pins or the level's variable, so a
+    subprocess pins (or not) as a fresh shell would; `extra` on top."""
+    from trip_exp import kernels
+
+    env = {k: v for k, v in os.environ.items() if k not in kernels.PINS["avx2"]}
+    env.pop(kernels.VARIABLE, None)
+    return env | extra

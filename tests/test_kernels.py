@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+from helpers import unpinned_environment
+
 from trip_exp import kernels
 
 PROBE = """
@@ -22,9 +24,7 @@ print(json.dumps({{"aten": torch.backends.cpu.get_cpu_capability(), "level": ker
 
 
 def probe(level: str | None, before: str = "", **extra) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in kernels.PINS["avx2"]}
-    env.pop(kernels.VARIABLE, None)
-    env |= extra | ({kernels.VARIABLE: level} if level else {})
+    env = unpinned_environment(**extra, **({kernels.VARIABLE: level} if level else {}))
     out = subprocess.run(
         [sys.executable, "-c", PROBE.format(before=before)],
         env=env,
@@ -59,14 +59,13 @@ def test_mkl_runs_the_pinned_branch_on_this_cpu():
     on AMD CPUs, whose sums are not an Intel CPU's. Its own log says which it ran."""
     if not kernels.runnable("avx2"):
         return  # nothing pinned here (test_the_default_pins_avx2_and_records_it)
-    env = {k: v for k, v in os.environ.items() if k not in kernels.PINS["avx2"]}
-    env |= {"MKL_VERBOSE": "1"}
-    env.pop(kernels.VARIABLE, None)
-    code = "import trip_exp, torch; torch.ones(8, 8) @ torch.ones(8, 8)"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    code = "from trip_exp.tools.cpu_check import mkl_branch; print(mkl_branch())"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=unpinned_environment(), capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr
-    ran = {word for word in out.stdout.split() if word.startswith("CNR:")}
-    assert ran == {"CNR:COMPATIBLE"}, ran
+    ran = out.stdout.split()[-1]
+    assert ran == "COMPATIBLE", ran
 
 
 def test_nothing_is_pinned_once_a_library_is_loaded():

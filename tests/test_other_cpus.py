@@ -5,13 +5,12 @@ it the test fails rather than skips, since nothing else here checks another vend
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 
 import pytest
+from helpers import unpinned_environment
 
-from trip_exp import kernels
 from trip_exp.config import PROJECT_ROOT
 
 pytestmark = pytest.mark.slow
@@ -19,11 +18,9 @@ pytestmark = pytest.mark.slow
 
 def run(*models: str, **env: str) -> subprocess.CompletedProcess:
     assert shutil.which("qemu-x86_64"), "qemu-x86_64 not found: apt-get install qemu-user"
-    clean = {k: v for k, v in os.environ.items() if k not in kernels.PINS["avx2"]}
-    clean.pop(kernels.VARIABLE, None)
     return subprocess.run(
         ["bash", str(PROJECT_ROOT / "scripts" / "other_cpus.sh"), *models],
-        env=clean | env,
+        env=unpinned_environment(**env),
         capture_output=True,
         text=True,
     )
